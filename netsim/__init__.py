@@ -1,0 +1,48 @@
+"""clocknet's emulator kernel: drifting clocks, nodes on local time, a lossy channel, traces."""
+
+from netsim.channel import BROADCAST, Channel, Message
+from netsim.clock import Clock, Drift
+from netsim.delay import (
+    ConstantDelay,
+    DelayModel,
+    ExponentialDelay,
+    GammaDelay,
+    TruncatedNormalDelay,
+    UniformDelay,
+)
+from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
+from netsim.node import Application, Node, Timer
+from netsim.topology import StaticTopology, Topology
+from netsim.trace import SCHEMAS, Trace, read_parquet
+from netsim.validate import ConfigError
+from netsim.world import World
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BROADCAST",
+    "Application",
+    "BernoulliLoss",
+    "Channel",
+    "Clock",
+    "ConfigError",
+    "ConstantDelay",
+    "DelayModel",
+    "Drift",
+    "ExponentialDelay",
+    "GammaDelay",
+    "GilbertElliottLoss",
+    "LossModel",
+    "Message",
+    "NoLoss",
+    "Node",
+    "SCHEMAS",
+    "StaticTopology",
+    "Timer",
+    "Topology",
+    "Trace",
+    "TruncatedNormalDelay",
+    "UniformDelay",
+    "World",
+    "read_parquet",
+]

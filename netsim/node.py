@@ -1,0 +1,168 @@
+"""Nodes on local time, and the application interface protocols implement.
+
+A node knows its id and its own clock. It reads timestamps from the clock, sets
+timers in local time ("when my clock reads τ", "after Δτ of my clock", "every P of
+my clock"), sends and broadcasts messages, and asks which nodes it currently hears.
+It has no access to global time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import simpy
+
+from netsim.channel import BROADCAST, Message
+from netsim.clock import Clock
+from netsim.validate import ConfigError, check_finite, check_nonnegative, check_positive
+
+if TYPE_CHECKING:
+    from netsim.channel import Channel
+    from netsim.topology import Topology
+
+__all__ = ["Application", "Node", "Timer"]
+
+
+class Application:
+    """What runs on a node: pairwise sync, the paper's estimator, baselines, demos.
+
+    Subclasses list the message ``kinds`` they handle, set their timers in
+    ``start`` and react in ``on_message``. ``self.node`` is set on attach.
+    """
+
+    kinds: tuple[str, ...] = ()
+    node: Node
+
+    def start(self) -> None:
+        """Called once, at global time 0, before any event runs."""
+
+    def on_message(self, message: Message, rx_local_s: float) -> None:
+        """A message of one of ``kinds`` arrived; ``rx_local_s`` is this node's receive timestamp."""
+
+
+class Timer:
+    """A pending local-time timer; ``cancel()`` stops it (and a periodic one for good)."""
+
+    __slots__ = ("node", "callback", "target_local_s", "period_s", "cancelled")
+
+    def __init__(
+        self, node: Node, callback: Callable[[], Any], target_local_s: float, period_s: float | None
+    ) -> None:
+        self.node, self.callback = node, callback
+        self.target_local_s, self.period_s = target_local_s, period_s
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+    def _fire(self, event: simpy.Event) -> None:
+        if self.cancelled:
+            return
+        if self.period_s is not None:
+            self.target_local_s += self.period_s
+            self.node._schedule(self)
+        self.callback()
+
+
+def _fire(event: simpy.Event) -> None:
+    event._value._fire(event)
+
+
+class Node:
+    """A network node: id, clock, applications and local-time timers."""
+
+    def __init__(
+        self, node_id: int, clock: Clock, env: simpy.Environment, channel: Channel, topology: Topology
+    ) -> None:
+        self.id = node_id
+        self.clock = clock
+        self._read = clock.read
+        self._env, self._channel, self._topology = env, channel, topology
+        self.apps: list[Application] = []
+        self._handlers: dict[str, Application] = {}
+        self.unhandled = 0  # messages of a kind no application handles
+
+    def __repr__(self) -> str:
+        return f"Node({self.id}, {self.clock!r})"
+
+    # -- applications ---------------------------------------------------------
+    def attach(self, app: Application) -> Application:
+        """Run ``app`` on this node; it receives the message kinds it lists."""
+        for kind in app.kinds:
+            if kind in self._handlers:
+                raise ConfigError(f"node {self.id}: message kind {kind!r} already handled by {self._handlers[kind]!r}")
+            self._handlers[kind] = app
+        app.node = self
+        self.apps.append(app)
+        return app
+
+    def _deliver(self, event: simpy.Event) -> None:
+        message: Message = event._value
+        app = self._handlers.get(message.kind)
+        if app is None:
+            self.unhandled += 1
+            return
+        app.on_message(message, self._read(self._env.now))
+
+    # -- the clock ------------------------------------------------------------
+    def timestamp(self) -> float:
+        """Read this node's clock now (resolution and jitter included), seconds."""
+        return self.clock.read(self._env.now)
+
+    def _schedule(self, timer: Timer) -> None:
+        clock = self.clock
+        t_fire = clock.to_global(clock.tick_at_or_after(timer.target_local_s))
+        delay = t_fire - self._env.now
+        self._env.timeout(delay if delay > 0 else 0.0, timer).callbacks.append(_fire)
+
+    def at_local(self, tau_s: float, callback: Callable[[], Any]) -> Timer:
+        """Call ``callback()`` when this node's clock reads ``tau_s``."""
+        tau = check_finite("tau_s", tau_s)
+        now_local = self.clock.local(self._env.now)
+        if tau < now_local:
+            raise ConfigError(f"tau_s = {tau} is in the past of node {self.id}'s clock (now {now_local})")
+        timer = Timer(self, callback, tau, None)
+        self._schedule(timer)
+        return timer
+
+    def after_local(self, delta_s: float, callback: Callable[[], Any]) -> Timer:
+        """Call ``callback()`` after ``delta_s`` seconds of this node's clock."""
+        delta = check_nonnegative("delta_s", delta_s)
+        timer = Timer(self, callback, self.clock.local(self._env.now) + delta, None)
+        self._schedule(timer)
+        return timer
+
+    def every_local(
+        self, period_s: float, callback: Callable[[], Any], *, first_local_s: float | None = None
+    ) -> Timer:
+        """Call ``callback()`` when the clock reads first, first + P, first + 2P, …
+
+        ``first_local_s`` defaults to one period from now. Targets are accumulated
+        in local time, so the global firing interval is exactly P/α on a fixed clock.
+        """
+        period = check_positive("period_s", period_s)
+        now_local = self.clock.local(self._env.now)
+        first = now_local + period if first_local_s is None else check_finite("first_local_s", first_local_s)
+        if first < now_local:
+            raise ConfigError(f"first_local_s = {first} is in the past of node {self.id}'s clock")
+        timer = Timer(self, callback, first, period)
+        self._schedule(timer)
+        return timer
+
+    # -- the radio ------------------------------------------------------------
+    def neighbors(self) -> tuple[int, ...]:
+        """The nodes this node hears now, sorted."""
+        return self._topology.neighbors(self.id, self._env.now)
+
+    def send(self, dst: int, kind: str, payload: Any = None) -> Message:
+        """Unicast ``payload`` to ``dst``; lost if ``dst`` is not a neighbour now."""
+        message = Message(self.id, dst, kind, payload)
+        self._channel.send(message)
+        return message
+
+    def broadcast(self, kind: str, payload: Any = None) -> Message:
+        """Send ``payload`` to every current neighbour."""
+        message = Message(self.id, BROADCAST, kind, payload)
+        self._channel.send(message)
+        return message

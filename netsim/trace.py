@@ -1,0 +1,215 @@
+"""Traces: columnar, append-only tables (design.md §7), to pandas and Parquet.
+
+Rows are appended positionally (no dict per row) and packed into typed per-column
+numpy chunks; bulk appends of numpy columns (the fast engine) are kept as chunks. A
+table can be switched off, after which appends cost one no-op call.
+
+Tables and columns (units in seconds):
+
+* ``messages``: run, t_send, t_recv (scheduled delivery time, NaN if lost), src, dst,
+  kind, lost — one row per (message, receiver); a unicast to a node that is not a
+  neighbour at send time is a lost row.
+* ``measurements``: run, t, u, v, quantity, zeta, truth, rounds.
+* ``estimates``: run, node, quantity, k, t, estimate, truth, error.
+* ``topology``: run, t, graph_id, n_edges.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from pandas.api.types import union_categoricals
+
+from netsim.validate import ConfigError
+
+__all__ = ["Column", "SCHEMAS", "Table", "Trace", "read_parquet"]
+
+
+@dataclass(frozen=True)
+class Column:
+    """A column: name, pandas dtype (int64 | float64 | bool | category) and meaning."""
+
+    name: str
+    dtype: str
+    doc: str
+
+
+SCHEMAS: dict[str, tuple[Column, ...]] = {
+    "messages": (
+        Column("run", "int64", "Monte Carlo run index"),
+        Column("t_send", "float64", "global send time (s)"),
+        Column("t_recv", "float64", "global scheduled delivery time (s); NaN if lost"),
+        Column("src", "int64", "sender id"),
+        Column("dst", "int64", "receiver id"),
+        Column("kind", "category", "message kind"),
+        Column("lost", "bool", "dropped by the loss model or unreachable"),
+    ),
+    "measurements": (
+        Column("run", "int64", "Monte Carlo run index"),
+        Column("t", "float64", "global time the measurement became available (s)"),
+        Column("u", "int64", "measuring node (lower id of the pair)"),
+        Column("v", "int64", "other node"),
+        Column("quantity", "category", "log_skew | offset"),
+        Column("zeta", "float64", "measurement ζ_uv"),
+        Column("truth", "float64", "x_u − x_v"),
+        Column("rounds", "int64", "exchange rounds used (0: session failed)"),
+    ),
+    "estimates": (
+        Column("run", "int64", "Monte Carlo run index"),
+        Column("node", "int64", "node id"),
+        Column("quantity", "category", "log_skew | offset | time"),
+        Column("k", "int64", "local iteration index"),
+        Column("t", "float64", "global time of the update (s)"),
+        Column("estimate", "float64", "x̂_u(k)"),
+        Column("truth", "float64", "x_u"),
+        Column("error", "float64", "x̂_u(k) − x_u"),
+    ),
+    "topology": (
+        Column("run", "int64", "Monte Carlo run index"),
+        Column("t", "float64", "global time of the snapshot (s)"),
+        Column("graph_id", "int64", "graph (Markov state or canonical edge-set) id"),
+        Column("n_edges", "int64", "number of undirected edges"),
+    ),
+}
+
+
+def _noop(*row: Any) -> None:
+    return None
+
+
+_CHUNK_ROWS = 65_536  # rows buffered before they are packed into typed column arrays
+
+
+class Table:
+    """One append-only columnar table.
+
+    ``append(*row)`` stores the values in a flat buffer (one ``list.extend``: the
+    cheapest append Python has); every ``_CHUNK_ROWS`` rows the buffer is packed
+    into one typed numpy array per column, so memory stays columnar.
+    """
+
+    def __init__(self, name: str, columns: tuple[Column, ...], *, enabled: bool = True) -> None:
+        self.name = name
+        self.columns = columns
+        self.enabled = enabled
+        self._chunks: list[dict[str, Any]] = []  # column name → ndarray or Categorical
+        self._flat: list[Any] = []
+        self.append = self._appender() if enabled else _noop  # type: ignore[method-assign]
+        if not enabled:
+            self.extend = _noop  # type: ignore[method-assign]
+
+    def _appender(self) -> Any:
+        flat, extend, flush = self._flat, self._flat.extend, self._flush
+        width = len(self.columns)
+        limit = width * _CHUNK_ROWS
+
+        def append(*row: Any) -> None:
+            """Append one row, values in column order."""
+            extend(row)
+            if len(flat) >= limit:
+                flush()
+
+        return append
+
+    def extend(self, columns: Mapping[str, Any]) -> None:
+        """Append many rows at once: one equal-length array (or scalar) per column."""
+        self._flush()
+        n = max((np.size(v) for v in columns.values() if np.ndim(v) > 0), default=1)
+        chunk = {}
+        for c in self.columns:
+            if c.name not in columns:
+                raise ConfigError(f"{self.name}.extend: column {c.name!r} missing")
+            values = np.broadcast_to(np.asarray(columns[c.name]), (n,))
+            chunk[c.name] = _typed(values, c.dtype)
+        self._chunks.append(chunk)
+
+    def _flush(self) -> None:
+        flat = self._flat
+        if flat:
+            width = len(self.columns)
+            if len(flat) % width:
+                raise ConfigError(f"{self.name}: rows must have {width} values each")
+            self._chunks.append(
+                {c.name: _typed(flat[j::width], c.dtype) for j, c in enumerate(self.columns)}
+            )
+            flat.clear()
+
+    def __len__(self) -> int:
+        return sum(len(next(iter(ch.values()))) for ch in self._chunks) + len(self._flat) // len(self.columns)
+
+    def to_frame(self) -> pd.DataFrame:
+        """The table as a DataFrame with the schema's dtypes (empty if disabled)."""
+        self._flush()
+        data = {}
+        for c in self.columns:
+            parts = [ch[c.name] for ch in self._chunks]
+            if c.dtype == "category":
+                data[c.name] = union_categoricals(parts, sort_categories=True) if parts else pd.Categorical([])
+            else:
+                data[c.name] = np.concatenate(parts) if parts else np.array([], dtype=c.dtype)
+        return pd.DataFrame(data)
+
+
+def _typed(values: Any, dtype: str) -> Any:
+    if dtype == "category":
+        codes, labels = pd.factorize(np.asarray(values, dtype=object))
+        return pd.Categorical.from_codes(codes, labels.astype(str))
+    return np.asarray(values, dtype=dtype)
+
+
+class Trace:
+    """The tables of one simulation (or of many runs appended together)."""
+
+    def __init__(self, record: Mapping[str, bool] | Iterable[str] | None = None) -> None:
+        """``record``: which tables to keep (default all); a mapping or names to keep."""
+        if record is None:
+            wanted = dict.fromkeys(SCHEMAS, True)
+        elif isinstance(record, Mapping):
+            wanted = {name: bool(record.get(name, True)) for name in SCHEMAS}
+            unknown = set(record) - set(SCHEMAS)
+        else:
+            names = set(record)
+            unknown = names - set(SCHEMAS)
+            wanted = {name: name in names for name in SCHEMAS}
+        if record is not None and unknown:
+            raise ConfigError(f"record names unknown tables {sorted(unknown)}; known: {list(SCHEMAS)}")
+        self.tables = {name: Table(name, SCHEMAS[name], enabled=on) for name, on in wanted.items()}
+
+    def __getitem__(self, name: str) -> Table:
+        return self.tables[name]
+
+    def to_frame(self, name: str) -> pd.DataFrame:
+        """Table ``name`` as a DataFrame (documented dtypes, see ``SCHEMAS``)."""
+        if name not in self.tables:
+            raise ConfigError(f"unknown table {name!r}; known: {list(SCHEMAS)}")
+        return self.tables[name].to_frame()
+
+    def write_parquet(self, directory: str | Path) -> list[Path]:
+        """Write every enabled table to ``directory/<name>.parquet`` (atomic rename)."""
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        for name, table in self.tables.items():
+            if not table.enabled:
+                continue
+            path = out / f"{name}.parquet"
+            tmp = path.with_suffix(".parquet.tmp")
+            table.to_frame().to_parquet(tmp, index=False)
+            tmp.replace(path)
+            written.append(path)
+        return written
+
+
+def read_parquet(directory: str | Path) -> dict[str, pd.DataFrame]:
+    """Read the tables ``Trace.write_parquet`` wrote, with their dtypes."""
+    out = {}
+    for name in SCHEMAS:
+        path = Path(directory) / f"{name}.parquet"
+        if path.exists():
+            out[name] = pd.read_parquet(path)
+    return out
