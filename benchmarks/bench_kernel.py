@@ -1,6 +1,7 @@
 """Kernel throughput: delivered messages per wall second vs bare SimPy timeout resumes.
 
-100 nodes on a static random geometric graph (mean degree ≈ 8), each broadcasting a
+100 nodes on a static random geometric graph (range set for mean degree 8 away from
+the boundary; the actual mean degree is printed), each broadcasting a
 beacon every second of its own clock, exponential delays (mean 1 ms, min 0.1 ms),
 10 % Bernoulli loss, message trace on. The baseline, measured in the same run, is
 SimPy's raw rate of ``yield env.timeout(...)`` resumes in 100 looping processes.
@@ -33,14 +34,15 @@ def raw_timeout_rate(n_events: int) -> float:
     return per_proc * 100 / (time.perf_counter() - start)
 
 
-def kernel_rate(duration_s: float, mean_degree: float) -> tuple[float, int]:
-    """Delivered messages per wall second, and how many were delivered."""
+def kernel_rate(duration_s: float, mean_degree: float) -> tuple[float, int, float]:
+    """Delivered messages per wall second, how many, and the graph's actual mean degree."""
     world = build_demo(100, seed=1, loss_p=0.1, mean_degree=mean_degree)
+    degree = 2 * len(world.topology.edges(0.0)) / 100
     start = time.perf_counter()
     world.run(duration_s)
     elapsed = time.perf_counter() - start
     delivered = int((~world.trace.to_frame("messages")["lost"]).sum())
-    return delivered / elapsed, delivered
+    return delivered / elapsed, delivered, degree
 
 
 def main() -> None:
@@ -50,13 +52,13 @@ def main() -> None:
     args = parser.parse_args()
     best_kernel, best_raw, delivered = 0.0, 0.0, 0
     for _ in range(args.repeats):  # interleave to share the machine's noise
-        rate, delivered = kernel_rate(args.duration_s, 8.0)
+        rate, delivered, degree = kernel_rate(args.duration_s, 8.0)
         best_kernel = max(best_kernel, rate)
         best_raw = max(best_raw, raw_timeout_rate(delivered))
-    sparse, _ = kernel_rate(args.duration_s / 2, 3.0)
-    print(f"delivered messages: {delivered} in {args.duration_s:g} simulated s (mean degree 8)")
+    sparse, _, sparse_degree = kernel_rate(args.duration_s / 2, 3.0)
+    print(f"delivered messages: {delivered} in {args.duration_s:g} simulated s (mean degree {degree:.2f})")
     print(f"kernel: {best_kernel:,.0f} delivered msgs/s (best of {args.repeats})")
-    print(f"kernel, mean degree 3: {sparse:,.0f} delivered msgs/s")
+    print(f"kernel, mean degree {sparse_degree:.2f}: {sparse:,.0f} delivered msgs/s")
     print(f"raw SimPy timeout resumes: {best_raw:,.0f} /s")
     print(f"ratio: {best_kernel / best_raw:.3f}")
 

@@ -1,11 +1,10 @@
 """The channel: unicast and broadcast with per-link delay and loss.
 
 Reachability is decided from the topology at send time. Every directed link (u, v)
-gets its own loss stream and delay stream (``netsim.rng`` keys ``("loss", u, v)`` and
-``("delay", u, v)``), created when the link is first used, so a draw never depends
-on traffic elsewhere. The n-th message on a link gets the n-th loss indicator and the
-n-th delay (drawn even when the message is lost), so the delays a link sees do not
-depend on the loss model. A delivery is one scheduled SimPy event whose callback is the
+gets its own stream (``netsim.rng`` key ``("link", u, v)``), created when the link is
+first used, so a draw never depends on traffic elsewhere. The stream alternates a
+block of loss indicators and a block of delays; the n-th message on the link gets
+the n-th of each (its delay is drawn even when it is lost). A delivery is one scheduled SimPy event whose callback is the
 receiver's handler: no Store and no process per message.
 """
 
@@ -89,8 +88,8 @@ class Channel:
         return link
 
     def _link_stream(self, src: int, dst: int) -> Iterator[float]:
-        losses = self.loss.blocks(rng.generator(self._seed, "loss", src, dst))
-        delays = self.delay.blocks(rng.generator(self._seed, "delay", src, dst))
+        gen = rng.generator(self._seed, "link", src, dst)
+        losses, delays = self.loss.blocks(gen), self.delay.blocks(gen)
         for lost, delay in zip(losses, delays):
             yield from np.where(lost, LOST, delay).tolist()
 

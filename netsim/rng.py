@@ -9,6 +9,7 @@ which components ask for their streams cannot change a draw.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 
 import numpy as np
@@ -16,6 +17,13 @@ import numpy as np
 __all__ = ["Key", "key_ints", "seed_sequence", "generator", "child"]
 
 Key = str | int
+
+
+@functools.lru_cache(maxsize=4096)
+def _name(part: str) -> int:
+    # 63-bit digest, offset past small ints so names never collide with ids.
+    digest = hashlib.blake2b(part.encode(), digest_size=8).digest()
+    return (int.from_bytes(digest, "little") >> 1) | (1 << 62)
 
 
 def _part(part: Key) -> int:
@@ -26,9 +34,7 @@ def _part(part: Key) -> int:
             raise ValueError(f"stream key integers must be >= 0, got {part}")
         return int(part)
     if isinstance(part, str):
-        # 63-bit digest, offset past small ints so names never collide with ids.
-        digest = hashlib.blake2b(part.encode(), digest_size=8).digest()
-        return (int.from_bytes(digest, "little") >> 1) | (1 << 62)
+        return _name(part)
     raise TypeError(f"stream key parts must be str or int, got {part!r}")
 
 
