@@ -4,7 +4,8 @@ Reachability is decided from the topology at send time. Every directed link (u, 
 gets its own stream (``netsim.rng`` key ``("link", u, v)``), created when the link is
 first used, so a draw never depends on traffic elsewhere. The stream alternates a
 block of loss indicators and a block of delays; the n-th message on the link gets
-the n-th of each (its delay is drawn even when it is lost). A delivery is one scheduled SimPy event whose callback is the
+the n-th of each (its delay is drawn even when it is lost). A delivery is one
+scheduled SimPy event whose callback is the
 receiver's handler: no Store and no process per message.
 """
 

@@ -25,7 +25,9 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration-s", type=float, default=60.0, help="simulated seconds (default 60)")
     demo.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
     demo.add_argument("--loss-p", type=float, default=0.1, help="Bernoulli loss probability (default 0.1)")
-    demo.add_argument("--mean-delay-s", type=float, default=1e-3, help="mean exponential delay (default 1e-3)")
+    demo.add_argument(
+        "--mean-delay-s", type=float, default=1e-3, help="mean exponential delay (default 1e-3)"
+    )
     demo.add_argument("--out", help="directory to write the trace tables to (Parquet)")
     return parser
 

@@ -7,8 +7,8 @@ gives every directed link its own generator (see ``netsim.rng``).
 from __future__ import annotations
 
 import itertools
-from abc import ABC, abstractmethod
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -178,7 +178,8 @@ class TruncatedNormalDelay(DelayModel):
         parent = stats.norm(self.loc_s, self.scale_s)
         if parent.cdf(self.high_s) - parent.cdf(self.low_s) < 1e-12:
             raise ConfigError(
-                f"[low_s, high_s] = [{self.low_s}, {self.high_s}] holds no mass of N({self.loc_s}, {self.scale_s}²)"
+                f"[low_s, high_s] = [{self.low_s}, {self.high_s}] holds no mass "
+                f"of N({self.loc_s}, {self.scale_s}²)"
             )
 
     @property

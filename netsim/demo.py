@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
@@ -74,14 +73,27 @@ def summarize_demo(world: World) -> pd.DataFrame:
     n = len(frame)
     loss = world.channel.loss.loss_rate
     model = world.channel.delay
+    skews = [node.clock.skew_ppm for node in world.nodes]
     rows = [
         ("nodes", world.topology.n_nodes, ""),
         ("edges", len(world.topology.edges(0.0)), ""),
-        ("beacons sent", sum(app.sent for node in world.nodes for app in node.apps), ""),
+        ("beacons sent", sum(a.sent for node in world.nodes for a in node.apps if isinstance(a, Beacon)), ""),
         ("receptions attempted", n, ""),
         ("delivered", len(delivered), ""),
-        ("loss rate", frame["lost"].mean() if n else math.nan, f"model {loss:.4f} ± {math.sqrt(loss * (1 - loss) / max(n, 1)):.4f}"),
-        ("mean delay (ms)", 1e3 * delay.mean(), f"model {1e3 * model.mean:.4f} ± {1e3 * math.sqrt(model.variance / max(len(delay), 1)):.4f}"),
-        ("clock skew range (ppm)", f"{min(c.skew_ppm for c in (nd.clock for nd in world.nodes)):.1f} .. {max(nd.clock.skew_ppm for nd in world.nodes):.1f}", ""),
+        (
+            "loss rate",
+            frame["lost"].mean() if n else math.nan,
+            f"model {loss:.4f} ± {math.sqrt(loss * (1 - loss) / max(n, 1)):.4f}",
+        ),
+        (
+            "mean delay (ms)",
+            1e3 * delay.mean(),
+            f"model {1e3 * model.mean:.4f} ± {1e3 * math.sqrt(model.variance / max(len(delay), 1)):.4f}",
+        ),
+        (
+            "clock skew range (ppm)",
+            f"{min(skews):.1f} .. {max(skews):.1f}",
+            "",
+        ),
     ]
     return pd.DataFrame(rows, columns=["figure", "value", "expected"]).set_index("figure")

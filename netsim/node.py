@@ -91,7 +91,9 @@ class Node:
         """Run ``app`` on this node; it receives the message kinds it lists."""
         for kind in app.kinds:
             if kind in self._handlers:
-                raise ConfigError(f"node {self.id}: message kind {kind!r} already handled by {self._handlers[kind]!r}")
+                raise ConfigError(
+                    f"node {self.id}: message kind {kind!r} already handled by {self._handlers[kind]!r}"
+                )
             self._handlers[kind] = app
         app.node = self
         self.apps.append(app)

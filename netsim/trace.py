@@ -16,7 +16,7 @@ Tables and columns (units in seconds):
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -99,9 +99,9 @@ class Table:
         self.enabled = enabled
         self._chunks: list[dict[str, Any]] = []  # column name → ndarray or Categorical
         self._flat: list[Any] = []
-        self.append = self._appender() if enabled else _noop  # type: ignore[method-assign]
+        self.append: Callable[..., None] = self._appender() if enabled else _noop
         if not enabled:
-            self.extend = _noop  # type: ignore[method-assign]
+            self.extend = _noop  # type: ignore[method-assign,assignment]
 
     def _appender(self) -> Any:
         flat, extend, flush = self._flat, self._flat.extend, self._flush
@@ -134,9 +134,7 @@ class Table:
             width = len(self.columns)
             if len(flat) % width:
                 raise ConfigError(f"{self.name}: rows must have {width} values each")
-            self._chunks.append(
-                {c.name: _typed(flat[j::width], c.dtype) for j, c in enumerate(self.columns)}
-            )
+            self._chunks.append({c.name: _typed(flat[j::width], c.dtype) for j, c in enumerate(self.columns)})
             flat.clear()
 
     def __len__(self) -> int:
@@ -149,7 +147,9 @@ class Table:
         for c in self.columns:
             parts = [ch[c.name] for ch in self._chunks]
             if c.dtype == "category":
-                data[c.name] = union_categoricals(parts, sort_categories=True) if parts else pd.Categorical([])
+                data[c.name] = (
+                    union_categoricals(parts, sort_categories=True) if parts else pd.Categorical([])
+                )
             else:
                 data[c.name] = np.concatenate(parts) if parts else np.array([], dtype=c.dtype)
         return pd.DataFrame(data)

@@ -29,7 +29,9 @@ class World:
         trace: Trace | None = None,
     ) -> None:
         if len(clocks) != topology.n_nodes:
-            raise ConfigError(f"clocks must have one clock per node: {len(clocks)} for {topology.n_nodes} nodes")
+            raise ConfigError(
+                f"clocks must have one clock per node: {len(clocks)} for {topology.n_nodes} nodes"
+            )
         self.run_id = check_int("run", run, minimum=0)
         self.env = simpy.Environment()
         self.topology = topology

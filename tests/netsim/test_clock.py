@@ -21,7 +21,9 @@ def test_affine_local_is_alpha_t_plus_beta() -> None:
         assert clock.local(t) == pytest.approx((1 + 40e-6) * t + 2.5, rel=1e-15)
 
 
-@pytest.mark.parametrize("drift", [None, Drift(step_std_ppm=5.0, change_interval_s=0.7, bounds_ppm=(-60, 60))])
+@pytest.mark.parametrize(
+    "drift", [None, Drift(step_std_ppm=5.0, change_interval_s=0.7, bounds_ppm=(-60, 60))]
+)
 def test_to_global_inverts_local(drift: Drift | None) -> None:
     clock = Clock(skew_ppm=-30.0, offset_s=-1.25, drift=drift, seed=11)
     for t in TIMES + list(np.linspace(0, 500, 997)):

@@ -14,8 +14,18 @@ def test_rows_and_chunks_keep_order_and_dtypes() -> None:
     trace = Trace()
     est = trace["estimates"]
     est.append(0, 3, "offset", 0, 0.0, 0.5, 0.25, 0.25)
-    est.extend({"run": 1, "node": np.arange(3), "quantity": "log_skew", "k": 1, "t": 1.0,
-                "estimate": np.array([1.0, 2.0, 3.0]), "truth": 0.0, "error": np.array([1.0, 2.0, 3.0])})
+    est.extend(
+        {
+            "run": 1,
+            "node": np.arange(3),
+            "quantity": "log_skew",
+            "k": 1,
+            "t": 1.0,
+            "estimate": np.array([1.0, 2.0, 3.0]),
+            "truth": 0.0,
+            "error": np.array([1.0, 2.0, 3.0]),
+        }
+    )
     est.append(2, 9, "offset", 5, 2.0, 0.0, 0.0, 0.0)
     frame = trace.to_frame("estimates")
     assert frame["node"].tolist() == [3, 0, 1, 2, 9]

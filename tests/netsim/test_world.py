@@ -7,7 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from netsim import BROADCAST, Application, Channel, Clock, ConstantDelay, Drift, Message, StaticTopology, World
+from netsim import (
+    BROADCAST,
+    Application,
+    Channel,
+    Clock,
+    ConstantDelay,
+    Drift,
+    Message,
+    StaticTopology,
+    World,
+)
 from netsim.loss import BernoulliLoss
 
 
@@ -89,7 +99,9 @@ def test_three_node_broadcast_exact_event_order() -> None:
     n0 = world.nodes[0]
     # node 1's clock reads 1.11 at t = 0.1 → broadcast at t = 0.1
     n1.at_local(1.11, lambda: (log.append((world.now, "tx", 1)), n1.broadcast("ping", n1.timestamp())))
-    n0.at_local(0.2, lambda: (log.append((world.now, "tx", 0)), n0.send(2, "ping", "x"), n0.send(1, "ping", "y")))
+    n0.at_local(
+        0.2, lambda: (log.append((world.now, "tx", 0)), n0.send(2, "ping", "x"), n0.send(1, "ping", "y"))
+    )
     world.run(1.0)
     assert apps[0].node is world.nodes[0]
     expect = [
@@ -125,8 +137,11 @@ def test_same_time_events_run_in_scheduling_order() -> None:
 
 def test_loss_on_the_air_per_link() -> None:
     p, n_rounds = 0.3, 4000
-    world = World([Clock(), Clock(), Clock()], StaticTopology(3, [(0, 1), (0, 2)]),
-                  Channel(ConstantDelay(1e-3), BernoulliLoss(p), seed=2))
+    world = World(
+        [Clock(), Clock(), Clock()],
+        StaticTopology(3, [(0, 1), (0, 2)]),
+        Channel(ConstantDelay(1e-3), BernoulliLoss(p), seed=2),
+    )
     log: list = []
     for u in range(3):
         world.attach(u, Recorder(log, [world]))

@@ -1,0 +1,200 @@
+"""Markov graph switching (the paper's sec. 3.2): G(k) = G_θ(k), θ a Markov chain.
+
+θ changes every ``dwell_s`` seconds with row-stochastic transition matrix P
+(p_ij = P(θ(k+1) = j | θ(k) = i)), from an initial law (default: stationary).
+The chain is drawn in blocks of steps, all replicas at once, from the stream keyed
+("markov",), so θ(k) is the same whatever times are queried.
+
+The paper's theorem needs an ergodic chain with p_ii > 0 and a connected union
+graph; construction warns (``TheoremWarning``) and names what fails when not.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from netsim import rng
+from netsim.topology import canonical_edges
+from netsim.validate import ConfigError, check_int, check_positive
+
+__all__ = ["MarkovTopology", "TheoremWarning", "check_transition", "stationary_distribution"]
+
+_BLOCK = 1024
+_TOL = 1e-9
+
+
+class TheoremWarning(UserWarning):
+    """The paper's convergence theorem does not apply to this chain or graph set."""
+
+
+def check_transition(transition: Any, name: str = "transition") -> np.ndarray:
+    """A square, non-negative, finite matrix whose rows sum to 1 (within 1e-9)."""
+    try:
+        P = np.array(transition, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a square matrix of numbers") from None
+    if P.ndim != 2 or P.shape[0] != P.shape[1] or P.shape[0] == 0:
+        raise ConfigError(f"{name} must be a non-empty square matrix, got shape {P.shape}")
+    if not np.isfinite(P).all():
+        raise ConfigError(f"{name} must be finite")
+    for i, row in enumerate(P):
+        if (row < 0).any():
+            raise ConfigError(f"{name}[{i}] has a negative entry: {row.tolist()}")
+        if abs(row.sum() - 1) > _TOL:
+            raise ConfigError(f"{name}[{i}] sums to {row.sum():.12g}, must sum to 1")
+    return P
+
+
+def stationary_distribution(P: np.ndarray) -> np.ndarray:
+    """π with π P = π, Σπ = 1 (least squares; unique for an irreducible chain)."""
+    n = P.shape[0]
+    A = np.vstack([P.T - np.eye(n), np.ones(n)])
+    b = np.zeros(n + 1)
+    b[-1] = 1
+    pi = np.linalg.lstsq(A, b, rcond=None)[0]
+    pi = np.clip(pi, 0, None)
+    return pi / pi.sum()
+
+
+def _components(n_nodes: int, edges: np.ndarray) -> list[list[int]]:
+    adj = csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_nodes, n_nodes))
+    k, labels = connected_components(adj, directed=False)
+    return [np.flatnonzero(labels == c).tolist() for c in range(k)]
+
+
+class MarkovTopology:
+    """A Markov chain over graphs ``graphs[i]`` (edge lists on nodes 0..n_nodes−1)."""
+
+    def __init__(
+        self,
+        n_nodes: int,
+        graphs: Sequence[Sequence[Sequence[int]]],
+        transition: Any,
+        *,
+        dwell_s: float = 1.0,
+        initial: Sequence[float] | None = None,
+        replicas: int = 1,
+        replica: int = 0,
+        seed: int | np.random.SeedSequence = 0,
+    ) -> None:
+        self._n = check_int("n_nodes", n_nodes, minimum=1)
+        self.P = check_transition(transition)
+        N = self.P.shape[0]
+        if len(graphs) != N:
+            raise ConfigError(
+                f"graphs must have one graph per state of transition: {len(graphs)} for {N} states"
+            )
+        self.graphs = [canonical_edges(g, self._n, name=f"graphs[{i}]") for i, g in enumerate(graphs)]
+        self.dwell_s = check_positive("dwell_s", dwell_s)
+        self.replicas = check_int("replicas", replicas, minimum=1)
+        self.replica = check_int("replica", replica, minimum=0)
+        if replica >= replicas:
+            raise ConfigError(f"replica must be < replicas ({replicas}), got {replica}")
+        self.pi = stationary_distribution(self.P)
+        if initial is None:
+            self.initial = self.pi
+        else:
+            self.initial = np.array(initial, dtype=float)
+            if self.initial.shape != (N,) or (self.initial < 0).any() or abs(self.initial.sum() - 1) > _TOL:
+                raise ConfigError(f"initial must be a probability vector of length {N}, got {initial!r}")
+        self._check_theorem()
+        adjacency = []
+        for e in self.graphs:
+            nbrs: list[list[int]] = [[] for _ in range(self._n)]
+            for u, v in e.tolist():
+                nbrs[u].append(v)
+                nbrs[v].append(u)
+            adjacency.append(tuple(tuple(sorted(a)) for a in nbrs))
+        self._adjacency = adjacency
+        self._cum = np.cumsum(self.P, axis=1)
+        self._cum[:, -1] = np.inf  # rounding can leave a row's last sum just below 1
+        self._gen = rng.generator(seed, "markov")
+        theta0 = np.searchsorted(np.cumsum(self.initial)[:-1], self._gen.random(self.replicas), side="right")
+        self._blocks = [np.vstack([theta0, self._walk(theta0, _BLOCK - 1)])]
+
+    def _check_theorem(self) -> None:
+        n_comp, _ = connected_components(csr_matrix(self.P > 0), directed=True, connection="strong")
+        if n_comp > 1:
+            warnings.warn(
+                "transition: the chain is not irreducible (not ergodic); the paper's theorem does not apply",
+                TheoremWarning,
+                stacklevel=3,
+            )
+        zero = np.flatnonzero(np.diag(self.P) == 0)
+        if zero.size:
+            warnings.warn(
+                f"transition: p_ii = 0 for states {zero.tolist()}; the paper's theorem assumes p_ii > 0",
+                TheoremWarning,
+                stacklevel=3,
+            )
+        union = np.concatenate(self.graphs) if self.graphs else np.empty((0, 2), dtype=np.int64)
+        parts = _components(self._n, union)
+        if len(parts) > 1:
+            warnings.warn(
+                f"graphs: the union graph is disconnected, components {parts}; the estimates "
+                "cannot converge in mean square",
+                TheoremWarning,
+                stacklevel=3,
+            )
+
+    @property
+    def n_nodes(self) -> int:
+        return self._n
+
+    @property
+    def n_states(self) -> int:
+        return self.P.shape[0]
+
+    def _extend(self, k: int) -> None:
+        """Draw blocks until θ(k) exists; θ(k) is ``self._blocks[k // _BLOCK][k % _BLOCK]``."""
+        while len(self._blocks) * _BLOCK <= k:
+            self._blocks.append(self._walk(self._blocks[-1][-1], _BLOCK))
+
+    def _walk(self, theta: np.ndarray, n_steps: int) -> np.ndarray:
+        """The next ``n_steps`` states of every replica after ``theta``."""
+        u = self._gen.random((n_steps, self.replicas))
+        out = np.empty((n_steps, self.replicas), dtype=np.int64)
+        for j in range(n_steps):
+            theta = (self._cum[theta] > u[j][:, None]).argmax(axis=1)
+            out[j] = theta
+        return out
+
+    def states(self, n_steps: int) -> np.ndarray:
+        """θ(0..n_steps−1) of every replica: shape (n_steps, replicas)."""
+        self._extend(n_steps - 1)
+        return np.concatenate(self._blocks)[:n_steps]
+
+    def step(self, t: float) -> int:
+        return max(int(t // self.dwell_s), 0)
+
+    def state(self, t: float, replica: int | None = None) -> int:
+        """θ at global time ``t``."""
+        k = self.step(t)
+        self._extend(k)
+        return int(self._blocks[k // _BLOCK][k % _BLOCK, self.replica if replica is None else replica])
+
+    # -- the kernel's Topology interface ---------------------------------------
+    def neighbors(self, u: int, t: float) -> tuple[int, ...]:
+        return self._adjacency[self.state(t)][u]
+
+    def edges(self, t: float) -> np.ndarray:
+        return self.graphs[self.state(t)]
+
+    def edges_all(self, t: float) -> list[np.ndarray]:
+        k = self.step(t)
+        self._extend(k)
+        theta = self._blocks[k // _BLOCK][k % _BLOCK]
+        return [self.graphs[i] for i in theta.tolist()]
+
+    def graph_id(self, t: float) -> int:
+        return self.state(t)
+
+    def graph_sequence(self, until_s: float) -> np.ndarray:
+        """θ(0), θ(1), … up to the step containing ``until_s`` (this provider's replica)."""
+        return self.states(self.step(until_s) + 1)[:, self.replica]
