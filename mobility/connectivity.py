@@ -27,13 +27,19 @@ __all__ = ["RangeTopology", "Snapshot"]
 class Snapshot:
     """The undirected graphs of every replica at one snapshot."""
 
-    __slots__ = ("index", "edges", "_indptr", "_indices", "_tuples", "n_nodes")
+    __slots__ = ("index", "edges", "flat", "_indptr", "_indices", "_tuples", "n_nodes")
 
-    def __init__(self, index: int, edges: list[np.ndarray], n_nodes: int) -> None:
-        self.index, self.edges, self.n_nodes = index, edges, n_nodes
-        self._indptr: list[np.ndarray | None] = [None] * len(edges)
-        self._indices: list[np.ndarray | None] = [None] * len(edges)
-        self._tuples: list[dict[int, tuple[int, ...]]] = [{} for _ in edges]
+    def __init__(self, index: int, flat: tuple[np.ndarray, np.ndarray], n_nodes: int, replicas: int) -> None:
+        self.index, self.flat, self.n_nodes = index, flat, n_nodes
+        lo, hi = flat
+        bounds = np.searchsorted(lo, np.arange(replicas + 1) * n_nodes)
+        self.edges = [
+            np.stack([lo[bounds[r] : bounds[r + 1]] - r * n_nodes, hi[bounds[r] : bounds[r + 1]] - r * n_nodes], axis=1)
+            for r in range(replicas)
+        ]
+        self._indptr: list[np.ndarray | None] = [None] * replicas
+        self._indices: list[np.ndarray | None] = [None] * replicas
+        self._tuples: list[dict[int, tuple[int, ...]]] = [{} for _ in range(replicas)]
 
     def neighbors(self, replica: int, u: int) -> tuple[int, ...]:
         cache = self._tuples[replica]
@@ -106,11 +112,11 @@ class RangeTopology:
         cached = self._cache
         if cached is not None and cached.index == s:
             return cached
-        snap = Snapshot(s, self._edges_at(s), self.n_nodes)
+        snap = Snapshot(s, self._pairs_at(s), self.n_nodes, self.model.replicas)
         self._cache = snap
         return snap
 
-    def _edges_at(self, s: int) -> list[np.ndarray]:
+    def _pairs_at(self, s: int) -> tuple[np.ndarray, np.ndarray]:
         pos = self.model.positions(s * self.snapshot_s)
         R, n = pos.shape[:2]
         if R > 1:
@@ -124,12 +130,7 @@ class RangeTopology:
         # canonical order: replica, then u < v lexicographic (one sort on a packed key)
         lo, hi = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
         key = np.sort(lo.astype(np.int64) * (R * n) + hi)
-        lo, hi = key // (R * n), key % (R * n)
-        bounds = np.searchsorted(lo, np.arange(R + 1) * n)
-        return [
-            np.stack([lo[bounds[r] : bounds[r + 1]] - r * n, hi[bounds[r] : bounds[r + 1]] - r * n], axis=1)
-            for r in range(R)
-        ]
+        return key // (R * n), key % (R * n)
 
     # -- the kernel's Topology interface ---------------------------------------
     def neighbors(self, u: int, t: float) -> tuple[int, ...]:
@@ -141,6 +142,10 @@ class RangeTopology:
     def edges_all(self, t: float) -> list[np.ndarray]:
         """Every replica's edge array at ``t``."""
         return self.snapshot(t).edges
+
+    def edges_flat(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """All replicas' edges at ``t`` as flat ids r·n + u, (lo, hi) with lo < hi."""
+        return self.snapshot(t).flat
 
     # -- the graph sequence, for the Markov-order analysis -----------------------
     def graph_id(self, t: float) -> int:

@@ -192,6 +192,19 @@ class MarkovTopology:
         theta = self._blocks[k // _BLOCK][k % _BLOCK]
         return [self.graphs[i] for i in theta.tolist()]
 
+    def edges_flat(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """All replicas' edges at ``t`` as flat ids r·n + u, (lo, hi) with lo < hi."""
+        k = self.step(t)
+        self._extend(k)
+        theta = self._blocks[k // _BLOCK][k % _BLOCK]
+        parts = []
+        for i, g in enumerate(self.graphs):
+            runs = np.flatnonzero(theta == i)
+            if len(g) and len(runs):
+                parts.append((g[None, :, :] + (runs * self._n)[:, None, None]).reshape(-1, 2))
+        flat = np.concatenate(parts) if parts else np.empty((0, 2), dtype=np.int64)
+        return flat[:, 0], flat[:, 1]
+
     def graph_id(self, t: float) -> int:
         return self.state(t)
 
