@@ -34,7 +34,10 @@ class Snapshot:
         lo, hi = flat
         bounds = np.searchsorted(lo, np.arange(replicas + 1) * n_nodes)
         self.edges = [
-            np.stack([lo[bounds[r] : bounds[r + 1]] - r * n_nodes, hi[bounds[r] : bounds[r + 1]] - r * n_nodes], axis=1)
+            np.stack(
+                [lo[bounds[r] : bounds[r + 1]] - r * n_nodes, hi[bounds[r] : bounds[r + 1]] - r * n_nodes],
+                axis=1,
+            )
             for r in range(replicas)
         ]
         self._indptr: list[np.ndarray | None] = [None] * replicas

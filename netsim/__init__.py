@@ -46,3 +46,9 @@ __all__ = [
     "World",
     "read_parquet",
 ]
+
+# composition layer (imports protocols/mobility lazily): the one call users need
+from netsim.engines import Results, run  # noqa: E402
+from netsim.scenario import Scenario  # noqa: E402
+
+__all__ += ["Results", "Scenario", "run"]

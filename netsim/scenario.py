@@ -80,8 +80,11 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     if kind not in _TOPOLOGY_KEYS:
         raise ConfigError(f"topology.kind must be one of {sorted(_TOPOLOGY_KEYS)}, got {kind!r}")
     for section in DEFAULTS:
-        allowed = _TOPOLOGY_KEYS[kind] if section == "topology" else set(DEFAULTS[section]) | (
-            {"nodes"} if section == "network" else set())
+        allowed = (
+            _TOPOLOGY_KEYS[kind]
+            if section == "topology"
+            else set(DEFAULTS[section]) | ({"nodes"} if section == "network" else set())
+        )
         for key in out[section]:
             if key not in allowed:
                 raise ConfigError(f"unknown key {section}.{key}; known: {sorted(allowed)}")
@@ -106,14 +109,19 @@ def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.ran
 
 
 def _delay(spec: Mapping[str, Any]) -> DelayModel:
-    kinds = {"constant": ConstantDelay, "uniform": UniformDelay, "exponential": ExponentialDelay,
-             "gamma": GammaDelay, "truncnormal": TruncatedNormalDelay}
-    return _model("channel.delay", spec, kinds)  # type: ignore[return-value]
+    kinds = {
+        "constant": ConstantDelay,
+        "uniform": UniformDelay,
+        "exponential": ExponentialDelay,
+        "gamma": GammaDelay,
+        "truncnormal": TruncatedNormalDelay,
+    }
+    return _model("channel.delay", spec, kinds)
 
 
 def _loss(spec: Mapping[str, Any]) -> LossModel:
     kinds = {"none": NoLoss, "bernoulli": BernoulliLoss, "gilbert_elliott": GilbertElliottLoss}
-    return _model("channel.loss", spec, kinds)  # type: ignore[return-value]
+    return _model("channel.loss", spec, kinds)
 
 
 def _model(field: str, spec: Any, kinds: Mapping[str, type]) -> Any:
@@ -154,9 +162,13 @@ class Scenario:
         check_positive("estimator.iteration_s", est["iteration_s"])
         check_int("estimator.k0", est["k0"], minimum=0)
         if est["weights"] not in ("unit", "inverse_variance") and not callable(est["weights"]):
-            raise ConfigError(f"estimator.weights must be 'unit', 'inverse_variance' or a callable, got {est['weights']!r}")
+            raise ConfigError(
+                f"estimator.weights must be 'unit', 'inverse_variance' or a callable, got {est['weights']!r}"
+            )
         if est["offset_model"] not in ("paper", "skew_compensated"):
-            raise ConfigError(f"estimator.offset_model must be 'paper' or 'skew_compensated', got {est['offset_model']!r}")
+            raise ConfigError(
+                f"estimator.offset_model must be 'paper' or 'skew_compensated', got {est['offset_model']!r}"
+            )
         check_finite("measurement.noise_mean", merged["measurement"]["noise_mean"])
         check_nonnegative("measurement.noise_var", merged["measurement"]["noise_var"])
         sync = merged["sync"]
@@ -214,14 +226,34 @@ class Scenario:
                     if key not in top:
                         raise ConfigError(f"{key} is required for kind = 'markov'")
                 return MarkovTopology(
-                    self.n_nodes, top["graphs"], top["transition"], dwell_s=top.get("dwell_s", self.spec["estimator"]["iteration_s"]),
-                    initial=top.get("initial"), replicas=replicas, replica=replica, seed=seed)
+                    self.n_nodes,
+                    top["graphs"],
+                    top["transition"],
+                    dwell_s=top.get("dwell_s", self.spec["estimator"]["iteration_s"]),
+                    initial=top.get("initial"),
+                    replicas=replicas,
+                    replica=replica,
+                    seed=seed,
+                )
             model = RandomWaypoint(
-                self.n_nodes, area_m=top.get("area_m", (1000.0, 1000.0)), speed_mps=top.get("speed_mps", (10.0, 50.0)),
-                pause_s=top.get("pause_s", 0.1), replicas=replicas, seed=rng.child(rng.seed_sequence(seed) if not isinstance(seed, np.random.SeedSequence) else seed, "positions"))
-            return RangeTopology(model, top.get("range_m", 100.0), failure_p=top.get("failure_p", 0.0),
-                                 snapshot_s=top.get("snapshot_s", self.spec["estimator"]["iteration_s"]),
-                                 replica=replica, seed=seed)
+                self.n_nodes,
+                area_m=top.get("area_m", (1000.0, 1000.0)),
+                speed_mps=top.get("speed_mps", (10.0, 50.0)),
+                pause_s=top.get("pause_s", 0.1),
+                replicas=replicas,
+                seed=rng.child(
+                    rng.seed_sequence(seed) if not isinstance(seed, np.random.SeedSequence) else seed,
+                    "positions",
+                ),
+            )
+            return RangeTopology(
+                model,
+                top.get("range_m", 100.0),
+                failure_p=top.get("failure_p", 0.0),
+                snapshot_s=top.get("snapshot_s", self.spec["estimator"]["iteration_s"]),
+                replica=replica,
+                seed=seed,
+            )
         except ConfigError as exc:
             raise ConfigError(f"topology.{exc}") from None
 

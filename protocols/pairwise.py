@@ -54,7 +54,9 @@ def estimate_pairwise(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray, t4: np.nda
     t1, t2, t3, t4 = (np.asarray(x, dtype=float) for x in (t1, t2, t3, t4))
     m = len(t1)
     if m == 0 or not (len(t2) == len(t3) == len(t4) == m):
-        raise ConfigError(f"rounds must be non-empty arrays of equal length, got {[len(x) for x in (t1, t2, t3, t4)]}")
+        raise ConfigError(
+            f"rounds must be non-empty arrays of equal length, got {[len(x) for x in (t1, t2, t3, t4)]}"
+        )
     if m == 1:
         b = ((t1[0] - t2[0]) + (t4[0] - t3[0])) / 2
         c = ((t4[0] - t1[0]) - (t3[0] - t2[0])) / 2

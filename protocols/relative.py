@@ -49,7 +49,12 @@ def update(x_u: float, w_uu: float, neighbours: Sequence[tuple[float, float, flo
 
 
 def update_batch(
-    x: np.ndarray, src: np.ndarray, dst: np.ndarray, zeta: np.ndarray, w: np.ndarray, w_self: np.ndarray,
+    x: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    zeta: np.ndarray,
+    w: np.ndarray,
+    w_self: np.ndarray,
     fixed: np.ndarray,
 ) -> np.ndarray:
     """Eq. ``algo`` for every node at once (flat node indices, e.g. run·n + u).

@@ -1,0 +1,95 @@
+"""The packet-level engine: one SimPy world per run, nodes running ``RelativeSync``."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from netsim import rng
+from netsim.channel import Channel
+from netsim.clock import Clock
+from netsim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from netsim.engines import Results
+from netsim.trace import Trace
+from netsim.world import World
+from protocols.relative import WEIGHTS
+from protocols.sync import RelativeSync
+
+__all__ = ["run_des", "build_world"]
+
+
+def build_world(scenario: Scenario, run: int, seed: int, trace: Trace) -> World:
+    """The world of run ``run``: clocks, topology, channel and a RelativeSync per node."""
+    ss = rng.seed_sequence(seed, "des", run)
+    clk = scenario.section("clocks")
+    clocks = [
+        Clock(
+            s,
+            o,
+            resolution_s=clk["resolution_s"],
+            read_jitter_s=clk["read_jitter_s"],
+            seed=rng.child(ss, "clock", u),
+        )
+        for u, (s, o) in enumerate(zip(scenario.skew_ppm, scenario.offset_s))
+    ]
+    topology = scenario.topology(replicas=1, seed=rng.child(ss, "topology"))
+    channel = Channel(scenario.delay_model(), scenario.loss_model(), seed=rng.child(ss, "channel"))
+    world = World(clocks, topology, channel, run=run, trace=trace)
+    est, sync = scenario.section("estimator"), scenario.section("sync")
+    weights = est["weights"] if callable(est["weights"]) else WEIGHTS[est["weights"]]
+    xs, xo = scenario.log_skew, scenario.offset_truth()
+    compensated = est["offset_model"] == "skew_compensated"
+    estimates, measurements = trace["estimates"], trace["measurements"]
+
+    def on_update(u: int, k: int, tau: float, x_s: float, x_o: float) -> None:
+        t = world.now
+        estimates.append(run, u, "log_skew", k, t, x_s, xs[u], x_s - xs[u])
+        estimates.append(run, u, "offset", k, t, x_o, xo[u], x_o - xo[u])
+        alpha = math.exp(x_s)
+        t_hat = tau / alpha - x_o if compensated else (tau - x_o) / alpha
+        estimates.append(run, u, "time", k, t, t_hat, t, t_hat - t)
+
+    def on_measurement(u: int, v: int, zeta_s: float, zeta_o: float, rounds: int) -> None:
+        t = world.now
+        measurements.append(run, t, u, v, "log_skew", zeta_s, xs[u] - xs[v], rounds)
+        measurements.append(run, t, u, v, "offset", zeta_o, xo[u] - xo[v], rounds)
+
+    refs = set(scenario.references)
+    for u, node in enumerate(world.nodes):
+        node.attach(
+            RelativeSync(
+                iteration_s=float(est["iteration_s"]),
+                rounds=int(sync["rounds"]),
+                min_rounds=int(sync["min_rounds"]),
+                spacing_s=float(sync["spacing_s"]),
+                start_s=float(sync["start_s"]),
+                weights=weights,
+                offset_model=est["offset_model"],
+                k0=int(est["k0"]),
+                reference=(float(xs[u]), float(xo[u])) if u in refs else None,
+                initial=(float(est["initial_log_skew"]), float(est["initial_offset"])),
+                on_update=on_update,
+                on_measurement=on_measurement,
+            )
+        )
+    return world
+
+
+def run_des(scenario: Scenario, *, runs: int, seed: int) -> Results:
+    from netsim.engines import Results
+
+    est = scenario.section("estimator")
+    trace = Trace()
+    # every node completes `iterations` local iterations: slowest clock, latest start
+    alpha_min = min(1 + np.array(scenario.skew_ppm) * 1e-6)
+    until = (int(est["iterations"]) + 0.5) * float(est["iteration_s"]) / alpha_min
+    for run in range(runs):
+        build_world(scenario, run, seed, trace).run(until)
+    frames = {name: trace.to_frame(name) for name in ("estimates", "measurements", "messages", "topology")}
+    estimates = frames["estimates"]
+    estimates = estimates[estimates["k"] <= int(est["iterations"])].reset_index(drop=True)
+    return Results(scenario, "des", estimates, frames["measurements"], frames["messages"], frames["topology"])

@@ -1,0 +1,99 @@
+"""The measurement-level engine: the paper's own simulation model, all runs at once.
+
+Synchronous iterations k = 0…K−1; G(k) is the scenario's topology at t = k·T; each
+undirected edge (u < v) gets ζ_uv(k) = x_u − x_v + ε_uv(k) with ε ~ N(noise_mean,
+noise_var) i.i.d. over edges, k and runs, and v uses ζ_vu = −ζ_uv; both copies
+(log-skew and offset) are advanced with the shared update law, vectorized over
+runs × nodes (no Python loop over runs or edges).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from netsim import rng
+from netsim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from netsim.engines import Results
+from netsim.topology import StaticTopology
+from netsim.trace import Trace
+from protocols.relative import update_batch
+
+__all__ = ["run_fast"]
+
+QUANTITIES = ("log_skew", "offset")
+
+
+def _flat_edges(topology: object, t: float, R: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(topology, StaticTopology):
+        e = topology.edges(t)
+        shift = (np.arange(R) * n)[:, None]
+        return (e[:, 0][None, :] + shift).ravel(), (e[:, 1][None, :] + shift).ravel()
+    return topology.edges_flat(t)  # type: ignore[attr-defined]
+
+
+def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, trace: Trace) -> None:
+    R, n = len(runs), scenario.n_nodes
+    est, meas = scenario.section("estimator"), scenario.section("measurement")
+    K, T = int(est["iterations"]), float(est["iteration_s"])
+    topology = scenario.topology(replicas=R, seed=rng.child(seed, "topology"))
+    noise = rng.generator(seed, "noise")
+    mean, std = float(meas["noise_mean"]), float(np.sqrt(meas["noise_var"]))
+    fixed = np.zeros(n, dtype=bool)
+    fixed[list(scenario.references)] = True
+    fixed = np.tile(fixed, R)
+    truth = {"log_skew": np.tile(scenario.log_skew, R), "offset": np.tile(scenario.offset_truth(), R)}
+    x = {
+        "log_skew": np.where(fixed, truth["log_skew"], float(est["initial_log_skew"])),
+        "offset": np.where(fixed, truth["offset"], float(est["initial_offset"])),
+    }
+    run_col = np.repeat(runs, n)
+    node_col = np.tile(np.arange(n), R)
+    table, topo_table = trace["estimates"], trace["topology"]
+    ones = np.ones(R * n)
+
+    def record(k: int) -> None:
+        for q in QUANTITIES:
+            table.extend(
+                {
+                    "run": run_col,
+                    "node": node_col,
+                    "quantity": q,
+                    "k": k,
+                    "t": k * T,
+                    "estimate": x[q],
+                    "truth": truth[q],
+                    "error": x[q] - truth[q],
+                }
+            )
+
+    record(0)
+    for k in range(K):
+        lo, hi = _flat_edges(topology, k * T, R, n)
+        if topo_table.enabled:
+            counts = np.bincount(lo // n, minlength=R)
+            topo_table.extend({"run": runs, "t": k * T, "graph_id": -1, "n_edges": counts})
+        src = np.concatenate([hi, lo])
+        dst = np.concatenate([lo, hi])
+        w = np.ones(len(src))
+        for q in QUANTITIES:
+            eps = mean + std * noise.standard_normal(len(lo))
+            zeta = truth[q][lo] - truth[q][hi] + eps  # ζ_uv = x_u − x_v + ε, u = lo measures
+            x[q] = update_batch(x[q], src, dst, np.concatenate([zeta, -zeta]), w, ones, fixed)
+        record(k + 1)
+
+
+def run_fast(scenario: Scenario, *, runs: int, seed: int, batch_runs: int) -> Results:
+    from netsim.engines import Results
+
+    trace = Trace(record={"messages": False, "measurements": False})
+    for b, start in enumerate(range(0, runs, batch_runs)):
+        batch = np.arange(start, min(start + batch_runs, runs))
+        _batch(scenario, batch, rng.seed_sequence(seed, "fast", b), trace)
+    frames = {name: trace.to_frame(name) for name in ("estimates", "measurements", "messages", "topology")}
+    return Results(
+        scenario, "fast", frames["estimates"], frames["measurements"], frames["messages"], frames["topology"]
+    )

@@ -1,0 +1,168 @@
+"""The paper's asynchronous estimator on local clocks (Algorithm 1, sec. 3.1.1).
+
+Every ``iteration_s`` of its own clock a node (i) applies the update law to the
+measurements gathered since its last update and increments its local k, then
+(ii) ``start_s`` later opens a two-way session of ``rounds`` rounds, ``spacing_s``
+apart, with every current neighbour of higher id (the lower id measures). Replies
+carry the neighbour's current estimates; when the session closes the initiator
+turns its complete rounds into ζ_uv with ``estimate_pairwise`` and sends the result,
+with its own estimates, to the neighbour, which uses ζ_vu = −ζ_uv. A session with
+fewer than ``min_rounds`` complete rounds yields no measurement.
+
+Measurements per ``offset_model``:
+
+* ``paper``: ζ^s = log α̂_uv, ζ^o = β̂_uv. Since β_uv = β_u − β_v α_u/α_v, the offset
+  measurement carries the bias β_v(1 − α_u/α_v) (sec. 2.1), and so do the estimates.
+* ``skew_compensated``: the offset variable is y_u = β_u/α_u, for which
+  τ_u(t)/α_u − τ_v(t)/α_v = y_u − y_v exactly at any common instant t. The fit gives a
+  common instant: τ_v = τ̄_v (centroid of v's stamps) and τ_u = α̂_uv τ̄_v + β̂_uv; with
+  the current skew estimates α̂_u = exp(x̂^s_u), α̂_v = exp(x̂^s_v) the measurement is
+  ζ^y_uv = τ_u/α̂_u − τ_v/α̂_v, unbiased once the skews are estimated. Then
+  t̂ = τ_u/α̂_u − ŷ_u.
+
+Weights: ``unit`` or ``inverse_variance`` (1/Var ζ from the pairwise fit) or a
+callable (u, v, variance) → w_vu; w_uu is the mean of that update's neighbour
+weights (1 for unit weights), since only ratios matter. After local iteration
+``k0`` a node freezes each neighbour's weight at its last value before k0 (the
+paper's assumption that weights stop changing).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from netsim.channel import Message
+from netsim.node import Application
+from protocols.pairwise import estimate_pairwise
+from protocols.relative import Weights, update
+
+__all__ = ["RelativeSync", "Reporter"]
+
+# (node, k, τ_u, x̂^s, x̂^o) for estimates; (u, v, ζ^s, ζ^o, rounds) for measurements
+Reporter = Callable[..., None]
+
+
+class RelativeSync(Application):
+    """One node running the relative estimator for log-skew and offset."""
+
+    kinds = ("sync_req", "sync_resp", "sync_result")
+
+    def __init__(
+        self,
+        *,
+        iteration_s: float,
+        rounds: int,
+        min_rounds: int,
+        spacing_s: float,
+        start_s: float,
+        weights: Weights,
+        offset_model: str,
+        k0: int = 0,
+        reference: tuple[float, float] | None = None,
+        initial: tuple[float, float] = (0.0, 0.0),
+        on_update: Reporter | None = None,
+        on_measurement: Reporter | None = None,
+    ) -> None:
+        self.iteration_s, self.rounds, self.min_rounds = iteration_s, rounds, min_rounds
+        self.spacing_s, self.start_s = spacing_s, start_s
+        self.weights, self.offset_model, self.k0 = weights, offset_model, k0
+        self.reference = reference
+        self.x_s, self.x_o = reference if reference is not None else initial
+        self.k = 0
+        self.pending: dict[int, tuple[float, float, float, float, float, float]] = {}
+        self._sessions: dict[int, dict[str, Any]] = {}
+        self._session_id = 0
+        self._frozen: dict[tuple[int, str], float] = {}
+        self._last_w: dict[tuple[int, str], float] = {}
+        self.on_update, self.on_measurement = on_update, on_measurement
+
+    def start(self) -> None:
+        self._report()
+        self.node.every_local(self.iteration_s, self._iterate)
+
+    # -- the iteration ------------------------------------------------------------
+    def _weight(self, v: int, quantity: str, variance: float) -> float:
+        key = (v, quantity)
+        if self.k >= self.k0 > 0 and key in self._frozen:
+            return self._frozen[key]
+        w = float(self.weights(self.node.id, v, variance))
+        if self.k < self.k0:
+            self._frozen[key] = w
+        return w
+
+    def _iterate(self) -> None:
+        if self.reference is None and self.pending:
+            ws = [(self._weight(v, "s", m[4]), m[2], m[0]) for v, m in self.pending.items()]
+            wo = [(self._weight(v, "o", m[5]), m[3], m[1]) for v, m in self.pending.items()]
+            self.x_s = update(self.x_s, sum(w for w, _, _ in ws) / len(ws), ws)
+            self.x_o = update(self.x_o, sum(w for w, _, _ in wo) / len(wo), wo)
+        self.pending = {}
+        self.k += 1
+        self._report()
+        self.node.after_local(self.start_s, self._open_sessions)
+
+    def _report(self) -> None:
+        if self.on_update is not None:
+            self.on_update(self.node.id, self.k, self.node.timestamp(), self.x_s, self.x_o)
+
+    # -- sessions (initiator side) -----------------------------------------------------
+    def _open_sessions(self) -> None:
+        me = self.node.id
+        for v in self.node.neighbors():
+            if v <= me:
+                continue
+            self._session_id += 1
+            sid = self._session_id
+            self._sessions[sid] = {"v": v, "rounds": {}, "x": None}
+            for r in range(self.rounds):
+                self.node.after_local(r * self.spacing_s, functools.partial(self._send_req, sid, v, r))
+            self.node.after_local(self.rounds * self.spacing_s, functools.partial(self._close, sid))
+
+    def _send_req(self, sid: int, v: int, r: int) -> None:
+        self.node.send(v, "sync_req", (sid, r, self.node.timestamp()))
+
+    def _close(self, sid: int) -> None:
+        session = self._sessions.pop(sid)
+        v, done = session["v"], session["rounds"]
+        if len(done) < self.min_rounds or session["x"] is None:
+            if self.on_measurement is not None:
+                self.on_measurement(self.node.id, v, math.nan, math.nan, len(done))
+            return
+        t1, t2, t3, t4 = (np.array(c) for c in zip(*(done[r] for r in sorted(done))))
+        fit = estimate_pairwise(t1, t2, t3, t4)
+        x_s_v, x_o_v = session["x"]
+        zeta_s = math.log(fit.alpha)
+        if self.offset_model == "paper":
+            zeta_o, var_o = fit.beta, fit.beta_var
+        else:
+            tau_v = fit.tau_v_mid_s
+            tau_u = fit.alpha * tau_v + fit.beta
+            zeta_o = tau_u / math.exp(self.x_s) - tau_v / math.exp(x_s_v)
+            var_o = fit.offset_mid_var
+        if self.on_measurement is not None:
+            self.on_measurement(self.node.id, v, zeta_s, zeta_o, fit.rounds)
+        self.pending[v] = (zeta_s, zeta_o, x_s_v, x_o_v, fit.log_alpha_var, var_o)
+        self.node.send(v, "sync_result", (zeta_s, zeta_o, fit.log_alpha_var, var_o, self.x_s, self.x_o))
+
+    # -- messages ------------------------------------------------------------------------
+    def on_message(self, message: Message, rx_local_s: float) -> None:
+        kind, p = message.kind, message.payload
+        if kind == "sync_req":  # responder: T2 now, T3 at send
+            sid, r, t1 = p
+            self.node.send(
+                message.src, "sync_resp", (sid, r, t1, rx_local_s, self.node.timestamp(), self.x_s, self.x_o)
+            )
+        elif kind == "sync_resp":
+            sid, r, t1, t2, t3, x_s_v, x_o_v = p
+            session = self._sessions.get(sid)
+            if session is not None:  # a late reply to a closed session is dropped
+                session["rounds"][r] = (t1, t2, t3, rx_local_s)
+                session["x"] = (x_s_v, x_o_v)
+        else:  # sync_result: the lower-id neighbour's measurement of x_src − x_me
+            zeta_s, zeta_o, var_s, var_o, x_s_u, x_o_u = p
+            self.pending[message.src] = (-zeta_s, -zeta_o, x_s_u, x_o_u, var_s, var_o)
