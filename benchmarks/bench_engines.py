@@ -14,14 +14,26 @@ import time
 import netsim
 
 SCENARIO = {
-    "network": {"nodes": 100, "references": [0], "skew_ppm": {"uniform": [-50.0, 50.0]},
-                "offset_s": {"uniform": [0.0, 0.01]}},
-    "topology": {"kind": "rwp", "area_m": [1000.0, 1000.0], "speed_mps": [10.0, 50.0], "pause_s": 0.1,
-                 "range_m": 100.0, "failure_p": 0.1},
+    "network": {
+        "nodes": 100,
+        "references": [0],
+        "skew_ppm": {"uniform": [-50.0, 50.0]},
+        "offset_s": {"uniform": [0.0, 0.01]},
+    },
+    "topology": {
+        "kind": "rwp",
+        "area_m": [1000.0, 1000.0],
+        "speed_mps": [10.0, 50.0],
+        "pause_s": 0.1,
+        "range_m": 100.0,
+        "failure_p": 0.1,
+    },
     "measurement": {"noise_mean": 0.0, "noise_var": 1e-4},
     "estimator": {"iterations": 100, "iteration_s": 1.0},
-    "channel": {"delay": {"kind": "exponential", "mean_s": 1e-3, "min_s": 1e-4},
-                "loss": {"kind": "bernoulli", "p": 0.1}},
+    "channel": {
+        "delay": {"kind": "exponential", "mean_s": 1e-3, "min_s": 1e-4},
+        "loss": {"kind": "bernoulli", "p": 0.1},
+    },
 }
 
 
@@ -38,8 +50,10 @@ def main() -> None:
     des = 100 * des_iterations / elapsed
     delivered = int((~res.messages["lost"]).sum())
     print(f"fast: {fast:,.0f} node-iterations/s ({runs} runs x 100 nodes x {iterations} iterations)")
-    print(f"des: {des:,.0f} node-iterations/s (1 run x 100 nodes x {des_iterations} iterations), "
-          f"{delivered / elapsed:,.0f} delivered msgs/s")
+    print(
+        f"des: {des:,.0f} node-iterations/s (1 run x 100 nodes x {des_iterations} iterations), "
+        f"{delivered / elapsed:,.0f} delivered msgs/s"
+    )
     print(f"ratio: {fast / des:.1f}")
 
 

@@ -218,6 +218,7 @@ class Scenario:
 
         top = dict(self.spec["topology"])
         kind = top.pop("kind")
+        base = seed if isinstance(seed, np.random.SeedSequence) else rng.seed_sequence(seed)
         try:
             if kind == "static":
                 return StaticTopology(self.n_nodes, top.get("edges", []))
@@ -241,10 +242,7 @@ class Scenario:
                 speed_mps=top.get("speed_mps", (10.0, 50.0)),
                 pause_s=top.get("pause_s", 0.1),
                 replicas=replicas,
-                seed=rng.child(
-                    rng.seed_sequence(seed) if not isinstance(seed, np.random.SeedSequence) else seed,
-                    "positions",
-                ),
+                seed=rng.child(base, "positions"),
             )
             return RangeTopology(
                 model,

@@ -4,7 +4,8 @@ Synchronous iterations k = 0…K−1; G(k) is the scenario's topology at t = k·
 undirected edge (u < v) gets ζ_uv(k) = x_u − x_v + ε_uv(k) with ε ~ N(noise_mean,
 noise_var) i.i.d. over edges, k and runs, and v uses ζ_vu = −ζ_uv; both copies
 (log-skew and offset) are advanced with the shared update law, vectorized over
-runs × nodes (no Python loop over runs or edges).
+runs × nodes (no Python loop over runs or edges). Weights: the scenario's rule
+evaluated once per pair at the (common) noise variance, w_uu = 1.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ if TYPE_CHECKING:
     from netsim.engines import Results
 from netsim.topology import StaticTopology
 from netsim.trace import Trace
-from protocols.relative import update_batch
+from netsim.validate import ConfigError
+from protocols.relative import WEIGHTS, update_batch
 
 __all__ = ["run_fast"]
 
@@ -54,6 +56,12 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
     node_col = np.tile(np.arange(n), R)
     table, topo_table = trace["estimates"], trace["topology"]
     ones = np.ones(R * n)
+    # w_vu for every pair from the scenario's rule at the noise variance (all edges alike)
+    rule = est["weights"] if callable(est["weights"]) else WEIGHTS[est["weights"]]
+    var = float(meas["noise_var"])
+    weight = np.array([[rule(u, v, var) if u != v else 1.0 for v in range(n)] for u in range(n)], dtype=float)
+    if (weight <= 0).any():
+        raise ConfigError("estimator.weights must be > 0 for every pair")
 
     def record(k: int) -> None:
         for q in QUANTITIES:
@@ -78,7 +86,7 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
             topo_table.extend({"run": runs, "t": k * T, "graph_id": -1, "n_edges": counts})
         src = np.concatenate([hi, lo])
         dst = np.concatenate([lo, hi])
-        w = np.ones(len(src))
+        w = weight[dst % n, src % n]
         for q in QUANTITIES:
             eps = mean + std * noise.standard_normal(len(lo))
             zeta = truth[q][lo] - truth[q][hi] + eps  # ζ_uv = x_u − x_v + ε, u = lo measures

@@ -153,3 +153,20 @@ def test_bad_scenarios_name_the_field(patch: dict, text: str) -> None:
 def test_unknown_engine() -> None:
     with pytest.raises(ValueError, match="engine must be 'des' or 'fast'"):
         run(MARKOV, engine="warp")
+
+
+def test_fast_engine_applies_the_weight_rule() -> None:
+    """Zero noise, one iteration on the path 0 – 1 – 2 with w_vu = 2, w_uu = 1, x̂(0) = 0:
+    x̂_1 = (2(x_0 + ζ_10) + 2(x̂_2 + ζ_12)) / 5 and x̂_2 = 2(x̂_1 + ζ_21) / 3."""
+    spec = {
+        "network": {"nodes": 3, "references": [0], "skew_ppm": [0.0, 100.0, -50.0]},
+        "topology": {"kind": "static", "edges": [[0, 1], [1, 2]]},
+        "measurement": {"noise_mean": 0.0, "noise_var": 0.0},
+        "estimator": {"iterations": 1, "weights": lambda u, v, var: 2.0},
+    }
+    res = run(spec, engine="fast", runs=2, seed=0)
+    x = np.log1p(np.array([0.0, 100.0, -50.0]) * 1e-6)
+    e = res.estimates
+    got = e[(e.quantity == "log_skew") & (e.k == 1) & (e.run == 1)].set_index("node")["estimate"]
+    assert got[1] == pytest.approx((2 * (x[0] + x[1] - x[0]) + 2 * (0 + x[1] - x[2])) / 5, rel=1e-12)
+    assert got[2] == pytest.approx(2 * (0 + x[2] - x[1]) / 3, rel=1e-12)
