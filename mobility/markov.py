@@ -192,11 +192,15 @@ class MarkovTopology:
         theta = self._blocks[k // _BLOCK][k % _BLOCK]
         return [self.graphs[i] for i in theta.tolist()]
 
-    def edges_flat(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """All replicas' edges at ``t`` as flat ids r·n + u, (lo, hi) with lo < hi."""
+    def states_at(self, t: float) -> np.ndarray:
+        """θ of every replica at global time ``t``."""
         k = self.step(t)
         self._extend(k)
-        theta = self._blocks[k // _BLOCK][k % _BLOCK]
+        return self._blocks[k // _BLOCK][k % _BLOCK]
+
+    def edges_flat(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """All replicas' edges at ``t`` as flat ids r·n + u, (lo, hi) with lo < hi."""
+        theta = self.states_at(t)
         parts = []
         for i, g in enumerate(self.graphs):
             runs = np.flatnonzero(theta == i)

@@ -77,6 +77,14 @@ class StaticTopology:
     def edges(self, t: float) -> np.ndarray:
         return self._edges
 
+    def graph_id(self, t: float) -> int:
+        """Always 0: one graph."""
+        return 0
+
+    def graph_sequence(self, until_s: float, step_s: float = 1.0) -> np.ndarray:
+        """Graph ids at 0, step_s, … up to ``until_s``: all 0."""
+        return np.zeros(int(until_s // step_s) + 1, dtype=np.int64)
+
     def degrees(self) -> np.ndarray:
         """Degree of every node."""
         return np.array([len(a) for a in self._neighbors])

@@ -22,9 +22,10 @@ Measurements per ``offset_model``:
 
 Weights: ``unit`` or ``inverse_variance`` (1/Var ζ from the pairwise fit) or a
 callable (u, v, variance) → w_vu; w_uu is the mean of that update's neighbour
-weights (1 for unit weights), since only ratios matter. After local iteration
-``k0`` a node freezes each neighbour's weight at its last value before k0 (the
-paper's assumption that weights stop changing).
+weights (1 for unit weights), since only ratios matter. From local iteration
+``k0`` on, a node keeps each neighbour's weight at its last value before k0 (or the
+first value, for a neighbour first met later): the paper's assumption that weights
+stop changing after some k_0.
 """
 
 from __future__ import annotations
@@ -78,7 +79,6 @@ class RelativeSync(Application):
         self._sessions: dict[int, dict[str, Any]] = {}
         self._session_id = 0
         self._frozen: dict[tuple[int, str], float] = {}
-        self._last_w: dict[tuple[int, str], float] = {}
         self.on_update, self.on_measurement = on_update, on_measurement
 
     def start(self) -> None:
@@ -88,11 +88,9 @@ class RelativeSync(Application):
     # -- the iteration ------------------------------------------------------------
     def _weight(self, v: int, quantity: str, variance: float) -> float:
         key = (v, quantity)
-        if self.k >= self.k0 > 0 and key in self._frozen:
+        if self.k >= self.k0 and key in self._frozen:
             return self._frozen[key]
-        w = float(self.weights(self.node.id, v, variance))
-        if self.k < self.k0:
-            self._frozen[key] = w
+        w = self._frozen[key] = float(self.weights(self.node.id, v, variance))
         return w
 
     def _iterate(self) -> None:

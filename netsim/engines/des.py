@@ -58,6 +58,16 @@ def build_world(scenario: Scenario, run: int, seed: int, trace: Trace) -> World:
         measurements.append(run, t, u, v, "log_skew", zeta_s, xs[u] - xs[v], rounds)
         measurements.append(run, t, u, v, "offset", zeta_o, xo[u] - xo[v], rounds)
 
+    def observe():  # the observer's view of the topology, once per iteration interval
+        table, step = trace["topology"], float(est["iteration_s"])
+        while True:
+            t = world.now
+            gid = topology.graph_id(t) if hasattr(topology, "graph_id") else -1
+            table.append(run, t, gid, len(topology.edges(t)))
+            yield world.env.timeout(step)
+
+    if trace["topology"].enabled:
+        world.env.process(observe())
     refs = set(scenario.references)
     for u, node in enumerate(world.nodes):
         node.attach(

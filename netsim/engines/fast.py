@@ -83,7 +83,8 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
         lo, hi = _flat_edges(topology, k * T, R, n)
         if topo_table.enabled:
             counts = np.bincount(lo // n, minlength=R)
-            topo_table.extend({"run": runs, "t": k * T, "graph_id": -1, "n_edges": counts})
+            states = topology.states_at(k * T) if hasattr(topology, "states_at") else -1
+            topo_table.extend({"run": runs, "t": k * T, "graph_id": states, "n_edges": counts})
         src = np.concatenate([hi, lo])
         dst = np.concatenate([lo, hi])
         w = weight[dst % n, src % n]

@@ -170,3 +170,27 @@ def test_fast_engine_applies_the_weight_rule() -> None:
     got = e[(e.quantity == "log_skew") & (e.k == 1) & (e.run == 1)].set_index("node")["estimate"]
     assert got[1] == pytest.approx((2 * (x[0] + x[1] - x[0]) + 2 * (0 + x[1] - x[2])) / 5, rel=1e-12)
     assert got[2] == pytest.approx(2 * (0 + x[2] - x[1]) / 3, rel=1e-12)
+
+
+def test_des_inverse_variance_weights_freeze_after_k0() -> None:
+    calls: list[tuple[int, int]] = []
+
+    def rule(u: int, v: int, variance: float) -> float:
+        calls.append((u, v))
+        return 1.0
+
+    spec = {**static("paper", iterations=20), "estimator": {"iterations": 20, "weights": rule, "k0": 5}}
+    spec["channel"] = {"delay": {"kind": "uniform", "low_s": 1e-3, "high_s": 2e-3}}
+    run(spec, engine="des", seed=0)
+    per_pair = len(calls) / (2 * 2 * len(EDGES))  # 2 quantities, both ends of each edge
+    assert 3.0 <= per_pair <= 6.0  # computed during k < 5 only, not in all 20 iterations
+
+
+@pytest.mark.parametrize("engine", ["fast", "des"])
+def test_topology_table_follows_the_markov_chain(engine: str) -> None:
+    res = run({**MARKOV, "estimator": {"iterations": 40}}, engine=engine, runs=2, seed=7)
+    top = res.topology
+    sizes = {0: 1, 1: 1, 2: 2}  # edges of G_1, G_2, G_3
+    assert len(top) >= 2 * 40
+    assert set(top.graph_id) <= {0, 1, 2}
+    assert (top.n_edges == top.graph_id.map(sizes)).all()
