@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -136,6 +137,15 @@ def _model(field: str, spec: Any, kinds: Mapping[str, type]) -> Any:
         raise ConfigError(f"{field}.{exc}") from None
 
 
+def _freeze(value: Any) -> Any:
+    """Read-only copy: mappings become MappingProxyType, lists become tuples."""
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: _freeze(v) for k, v in value.items()})
+    if isinstance(value, list | tuple):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A validated experiment description; build with ``Scenario.from_dict`` or ``as_scenario``."""
@@ -186,7 +196,7 @@ class Scenario:
         refs_list = [int(r) for r in refs]
         skews = _per_node("network.skew_ppm", net["skew_ppm"], n, refs_list, gen)
         offsets = _per_node("network.offset_s", net["offset_s"], n, refs_list, gen)
-        scenario = cls(merged, n, tuple(refs_list), tuple(skews.tolist()), tuple(offsets.tolist()))
+        scenario = cls(_freeze(merged), n, tuple(refs_list), tuple(skews.tolist()), tuple(offsets.tolist()))
         scenario.topology(replicas=1, seed=seed)  # validate the topology now
         return scenario
 

@@ -194,3 +194,12 @@ def test_topology_table_follows_the_markov_chain(engine: str) -> None:
     assert len(top) >= 2 * 40
     assert set(top.graph_id) <= {0, 1, 2}
     assert (top.n_edges == top.graph_id.map(sizes)).all()
+
+
+def test_scenario_is_immutable() -> None:
+    from netsim.scenario import Scenario
+
+    s = Scenario.from_dict(MARKOV)
+    with pytest.raises(TypeError):
+        s.spec["estimator"]["iterations"] = 5  # type: ignore[index]
+    assert s.spec["topology"]["graphs"][2] == ((2, 3), (0, 3))
