@@ -63,8 +63,7 @@ class Channel:
         if not isinstance(self.loss, LossModel):
             raise ConfigError(f"loss must be a LossModel, got {self.loss!r}")
         self._seed = seed
-        self._links: dict[tuple[int, int], Iterator[float]] = {}
-        self._out: dict[int, dict[int, Iterator[float]]] = {}  # src → dst → link, for send
+        self._out: dict[int, dict[int, Iterator[float]]] = {}  # src → dst → link stream
         self._env: simpy.Environment | None = None
 
     def bind(
@@ -83,9 +82,10 @@ class Channel:
 
     def link(self, src: int, dst: int) -> Iterator[float]:
         """Directed link src → dst: per message, its delay (s), or ``LOST``."""
-        link = self._links.get((src, dst))
+        out = self._out.setdefault(src, {})
+        link = out.get(dst)
         if link is None:
-            link = self._links[(src, dst)] = self._link_stream(src, dst)
+            link = out[dst] = self._link_stream(src, dst)
         return link
 
     def _link_stream(self, src: int, dst: int) -> Iterator[float]:
@@ -109,14 +109,12 @@ class Channel:
         else:
             record(run, now, math.nan, src, message.dst, kind, True)
             return
-        out = self._out.get(src)
-        if out is None:
-            out = self._out[src] = {}
+        out = self._out.get(src) or self._out.setdefault(src, {})
         receivers = self._receivers
         for dst in targets:
             link = out.get(dst)
             if link is None:
-                link = out[dst] = self.link(src, dst)
+                link = self.link(src, dst)
             delay = next(link)
             if delay == -1.0:  # LOST
                 record(run, now, math.nan, src, dst, kind, True)
