@@ -1,0 +1,536 @@
+"""The paper's theory (sec. 4, Lemma ``ss-var``): the estimation error as a Markov jump linear system.
+
+Over the non-reference nodes V_b (ids in ``nodes``), e(k+1) = J_θ(k) e(k) + B_θ(k) ε(k)
+with J_i = (M_bi + D_bi)⁻¹(N_bi + D_bi) and θ a Markov chain with transition matrix P.
+
+Noise: one ε per undirected edge of the union graph (u < v, in ``edges`` order),
+ε_e = ε_uv = −ε_vu, where ζ_uv = x_u − x_v + ε_uv. Inputs give its mean γ (a number
+or one per edge) and either per-edge variances (a number or one per edge) or the
+full (m, m) covariance Σ; the lemma's Γ = E[ε εᵀ] = Σ + γγᵀ. ε(k) is white and
+independent of θ and of e(0).
+
+Weights (the paper's W, W_uv = w_vu): ``None``/"unit", "inverse_variance", a rule
+``(u, v, variance) -> w_vu`` (as in ``protocols.relative``), an (n, n) matrix with
+w_uu on the diagonal, or one such matrix per mode.
+
+Mode moments q_j(k) = E[e(k) 1{θ(k)=j}], Q_j(k) = E[e(k)e(k)ᵀ 1{θ(k)=j}] obey
+q_j ← Σ_i p_ij (J_i q_i + π_i(k) B_i γ),
+Q_j ← Σ_i p_ij (J_i Q_i J_iᵀ + π_i(k) B_i Γ B_iᵀ + J_i q_i γᵀ B_iᵀ + B_i γ q_iᵀ J_iᵀ);
+μ = Σ q_j and Q = Σ Q_j. The steady state solves (I − 𝒞_b) q = ψ and
+(I − 𝒟_b) φ̂(Q) = φ̂(R(q)): densely (Kronecker form, small cases) or matrix-free
+(GMRES on the coupled operator, never forming the (N n_b²)-square 𝒟_b).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.sparse.linalg import LinearOperator, eigs, gmres
+
+from mobility.markov import check_transition, stationary_distribution
+from netsim.topology import canonical_edges
+from netsim.validate import ConfigError, check_int
+from protocols.relative import WEIGHTS
+
+__all__ = [
+    "JumpLinearSystem",
+    "Conditions",
+    "SteadyState",
+    "Transient",
+    "build",
+    "from_scenario",
+    "conditions",
+    "cut_off_nodes",
+    "spectral_radius",
+    "steady_state",
+    "transient",
+    "DENSE_MAX_UNKNOWNS",
+]
+
+# the dense solver is used automatically up to this many unknowns N·n_b² (an LU of that size)
+DENSE_MAX_UNKNOWNS = 2000
+_RTOL = 1e-14
+
+
+def cut_off_nodes(n_nodes: int, graphs: Sequence[np.ndarray], references: Sequence[int]) -> list[int]:
+    """Nodes with no path to any reference in the union graph (they cannot converge)."""
+    union = np.concatenate([np.asarray(g).reshape(-1, 2) for g in graphs] + [np.empty((0, 2), int)])
+    adj = csr_matrix((np.ones(len(union)), (union[:, 0], union[:, 1])), shape=(n_nodes, n_nodes))
+    _, labels = connected_components(adj, directed=False)
+    reached = np.isin(labels, labels[list(references)])
+    return np.flatnonzero(~reached).tolist()
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """The paper's theorem hypotheses: ergodic chain, p_ii > 0, connected union graph."""
+
+    ergodic: bool
+    positive_diagonal: bool
+    cut_off: tuple[int, ...]
+
+    @property
+    def union_connected(self) -> bool:
+        return not self.cut_off
+
+    @property
+    def holds(self) -> bool:
+        return self.ergodic and self.positive_diagonal and self.union_connected
+
+
+def _ergodic(P: np.ndarray) -> bool:
+    """Irreducible and aperiodic (primitive): P^k > 0 for k = (N−1)² + 1 (Wielandt)."""
+    A = (P > 0).astype(float)
+    N = len(P)
+    M = np.eye(N)
+    base, k = A, (N - 1) ** 2 + 1
+    while k:  # boolean matrix power by squaring
+        if k & 1:
+            M = np.minimum(M @ base, 1.0)
+        base = np.minimum(base @ base, 1.0)
+        k >>= 1
+    return bool((M > 0).all())
+
+
+def conditions(graphs: Sequence[Any], transition: Any, references: Sequence[int], n_nodes: int) -> Conditions:
+    """Check the theorem's hypotheses (Lemma ``rho_of_D``: then ρ(𝒟_b) < 1 iff the union is connected)."""
+    P = check_transition(transition)
+    edges = [canonical_edges(g, n_nodes, name=f"graphs[{i}]") for i, g in enumerate(graphs)]
+    return Conditions(
+        _ergodic(P), bool((np.diag(P) > 0).all()), tuple(cut_off_nodes(n_nodes, edges, references))
+    )
+
+
+@dataclass(frozen=True)
+class JumpLinearSystem:
+    """The error MJLS of one scenario: e(k+1) = J[θ] e(k) + B[θ] ε(k)."""
+
+    n_nodes: int
+    references: tuple[int, ...]
+    nodes: np.ndarray  # V_b: the ids behind e's entries
+    edges: np.ndarray  # (m, 2) union edges u < v: the ids behind ε's entries
+    P: np.ndarray  # (N, N) transition matrix
+    J: np.ndarray  # (N, n_b, n_b)
+    B: np.ndarray  # (N, n_b, m)
+    gamma: np.ndarray  # (m,) E[ε]
+    Gamma: np.ndarray  # (m, m) E[ε εᵀ]
+    graphs: tuple[np.ndarray, ...] = field(repr=False, default=())
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.P)
+
+    @property
+    def n_b(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def pi(self) -> np.ndarray:
+        """The chain's stationary distribution."""
+        return stationary_distribution(self.P)
+
+    def noise_covariances(self) -> np.ndarray:
+        """B_i Γ B_iᵀ per mode, shape (N, n_b, n_b)."""
+        return self.B @ self.Gamma @ self.B.transpose(0, 2, 1)
+
+    # -- the operators 𝒞_b and 𝒟_b ------------------------------------------
+    def apply_C(self, q: np.ndarray) -> np.ndarray:
+        """(𝒞_b q)_j = Σ_i p_ij J_i q_i for q of shape (N, n_b)."""
+        return np.einsum("ij,iab,ib->ja", self.P, self.J, q, optimize=True)
+
+    def apply_D(self, Q: np.ndarray) -> np.ndarray:
+        """(𝒟_b Q)_j = Σ_i p_ij J_i Q_i J_iᵀ for Q of shape (N, n_b, n_b)."""
+        JQJ = self.J @ Q @ self.J.transpose(0, 2, 1)
+        return np.tensordot(self.P.T, JQJ, axes=1)
+
+    def C(self) -> np.ndarray:
+        """Dense 𝒞_b = [p_ji J_j] (block row j, column i = p_ij J_i)."""
+        N, nb = self.n_modes, self.n_b
+        return np.einsum("ij,iab->jaib", self.P, self.J).reshape(N * nb, N * nb)
+
+    def D(self) -> np.ndarray:
+        """Dense 𝒟_b = [p_ji F_j], F_i = J_i ⊗ J_i."""
+        N, nb = self.n_modes, self.n_b
+        F = np.stack([np.kron(J, J) for J in self.J])
+        return np.einsum("ij,iab->jaib", self.P, F).reshape(N * nb * nb, N * nb * nb)
+
+    # -- the lemma's right-hand sides -----------------------------------------
+    def psi(self, pi: np.ndarray) -> np.ndarray:
+        """ψ_j = Σ_i p_ij π_i B_i γ, shape (N, n_b)."""
+        return self.P.T @ (pi[:, None] * (self.B @ self.gamma))
+
+    def R(self, q: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """R_j(q) = Σ_i p_ij (π_i B_i Γ B_iᵀ + J_i q_i γᵀ B_iᵀ + B_i γ q_iᵀ J_iᵀ), shape (N, n_b, n_b)."""
+        Bg = self.B @ self.gamma  # (N, n_b)
+        Jq = np.einsum("iab,ib->ia", self.J, q)
+        cross = Jq[:, :, None] * Bg[:, None, :]
+        inner = pi[:, None, None] * self.noise_covariances() + cross + cross.transpose(0, 2, 1)
+        return np.tensordot(self.P.T, inner, axes=1)
+
+    def subsystem(self, keep: Sequence[int]) -> JumpLinearSystem:
+        """The system restricted to the node ids ``keep`` (a union of union-graph components)."""
+        idx = np.flatnonzero(np.isin(self.nodes, keep))
+        return JumpLinearSystem(
+            self.n_nodes,
+            self.references,
+            self.nodes[idx],
+            self.edges,
+            self.P,
+            self.J[:, idx][:, :, idx],
+            self.B[:, idx],
+            self.gamma,
+            self.Gamma,
+            self.graphs,
+        )
+
+    # -- results ---------------------------------------------------------------
+    def spectral_radius(self, method: str = "auto") -> float:
+        return spectral_radius(self, method)
+
+    def steady_state(self, method: str = "auto") -> SteadyState:
+        return _steady_state(self, method)
+
+    def transient(
+        self,
+        iterations: int,
+        initial_mean: Any = 0.0,
+        initial_correlation: Any = None,
+        initial_distribution: Any = None,
+    ) -> Transient:
+        return _transient(self, iterations, initial_mean, initial_correlation, initial_distribution)
+
+
+def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
+    """A number, a sequence with one value per union edge, or a mapping {(u, v): value}."""
+    m = len(edges)
+    if isinstance(value, Mapping):
+        index = {(int(u), int(v)): i for i, (u, v) in enumerate(edges.tolist())}
+        out = np.zeros(m)
+        for key, x in value.items():
+            u, v = sorted(key)
+            if (u, v) not in index:
+                raise ConfigError(f"{name}[{key}] is not an edge of the union graph")
+            out[index[(u, v)]] = x
+        return out
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(m, float(arr))
+    if arr.shape != (m,):
+        raise ConfigError(f"{name} must be a number or one value per union edge ({m}), got shape {arr.shape}")
+    return arr
+
+
+def _covariance(noise_var: Any, edges: np.ndarray) -> np.ndarray:
+    m = len(edges)
+    arr = None if isinstance(noise_var, Mapping) else np.asarray(noise_var, dtype=float)
+    if arr is not None and arr.ndim == 2:
+        if arr.shape != (m, m):
+            raise ConfigError(f"noise_var as a covariance must be ({m}, {m}), got {arr.shape}")
+        if not np.allclose(arr, arr.T) or np.linalg.eigvalsh(arr).min() < -1e-12 * max(1.0, abs(arr).max()):
+            raise ConfigError("noise_var as a covariance must be symmetric positive semi-definite")
+        return arr
+    var = _per_edge("noise_var", noise_var, edges)
+    if (var < 0).any() or not np.isfinite(var).all():
+        raise ConfigError("noise_var must be finite and >= 0")
+    return np.diag(var)
+
+
+def _weights(weights: Any, n: int, N: int, var: np.ndarray) -> np.ndarray:
+    """Weight matrices (N, n, n), W[i, u, v] = w_vu and W[i, u, u] = w_uu; ``var`` is (n, n)."""
+    if weights is None:
+        weights = "unit"
+    if isinstance(weights, str):
+        if weights not in WEIGHTS:
+            raise ConfigError(f"weights must be one of {sorted(WEIGHTS)}, got {weights!r}")
+        weights = WEIGHTS[weights]
+    if callable(weights):
+        rule: Callable[[int, int, float], float] = weights
+        W = np.array([[1.0 if u == v else rule(u, v, var[u, v]) for v in range(n)] for u in range(n)])
+    else:
+        W = np.asarray(weights, dtype=float)
+    if W.shape == (n, n):
+        W = np.broadcast_to(W, (N, n, n))
+    if W.shape != (N, n, n):
+        raise ConfigError(f"weights must be (n, n) = ({n}, {n}) or one matrix per mode ({N}, {n}, {n})")
+    if not np.isfinite(W).all() or (W <= 0).any():
+        raise ConfigError("weights must be finite and > 0")
+    return W
+
+
+def build(
+    graphs: Sequence[Any],
+    transition: Any,
+    references: Sequence[int],
+    n_nodes: int,
+    noise_var: Any,
+    noise_mean: Any = 0.0,
+    weights: Any = None,
+) -> JumpLinearSystem:
+    """The error MJLS: J_bi, B_bi and the noise moments γ, Γ (see the module docstring)."""
+    n = check_int("n_nodes", n_nodes, minimum=1)
+    P = check_transition(transition)
+    N = len(P)
+    if len(graphs) != N:
+        raise ConfigError(f"graphs must have one graph per state of transition: {len(graphs)} for {N}")
+    G = tuple(canonical_edges(g, n, name=f"graphs[{i}]") for i, g in enumerate(graphs))
+    refs = sorted({check_int("references[]", r, minimum=0) for r in references})
+    if not refs or refs[-1] >= n:
+        raise ConfigError(f"references must name at least one node in 0..{n - 1}, got {list(references)}")
+    union = np.unique(np.concatenate((*G, np.empty((0, 2), np.int64))), axis=0).reshape(-1, 2)
+    m = len(union)
+    gamma = _per_edge("noise_mean", noise_mean, union)
+    Sigma = _covariance(noise_var, union)
+    Gamma = Sigma + np.outer(gamma, gamma)
+    var = np.ones((n, n))
+    var[union[:, 0], union[:, 1]] = var[union[:, 1], union[:, 0]] = np.diag(Sigma)
+    W = _weights(weights, n, N, var)
+    nodes = np.setdiff1d(np.arange(n), refs)
+    pos = np.full(n, -1)
+    pos[nodes] = np.arange(len(nodes))
+    edge_index = {(u, v): i for i, (u, v) in enumerate(union.tolist())}
+    J = np.zeros((N, len(nodes), len(nodes)))
+    B = np.zeros((N, len(nodes), m))
+    for i, g in enumerate(G):
+        num = np.zeros((n, n))  # W restricted to G_i's edges (the N_i of the paper)
+        if len(g):
+            num[g[:, 0], g[:, 1]] = W[i, g[:, 0], g[:, 1]]
+            num[g[:, 1], g[:, 0]] = W[i, g[:, 1], g[:, 0]]
+        den = np.diag(W[i]) + num.sum(axis=1)  # M_i + D_i
+        Ji = (num + np.diag(np.diag(W[i]))) / den[:, None]
+        J[i] = Ji[np.ix_(nodes, nodes)]
+        for u, v in g.tolist():
+            e = edge_index[(u, v)]
+            if pos[u] >= 0:
+                B[i, pos[u], e] = num[u, v] / den[u]  # ε_uv enters u's update with +
+            if pos[v] >= 0:
+                B[i, pos[v], e] = -num[v, u] / den[v]  # ε_vu = −ε_uv
+    return JumpLinearSystem(n, tuple(refs), nodes, union, P, J, B, gamma, Gamma, G)
+
+
+def from_scenario(scenario: Any, quantity: str = "log_skew") -> JumpLinearSystem:
+    """The error MJLS of a scenario's fast engine (static or Markov topology; w_uu = 1)."""
+    from netsim.scenario import as_scenario
+
+    s = as_scenario(scenario)
+    top, meas, est = s.section("topology"), s.section("measurement"), s.section("estimator")
+    if quantity not in ("log_skew", "offset"):
+        raise ConfigError(f"quantity must be 'log_skew' or 'offset', got {quantity!r}")
+    if top["kind"] == "static":
+        graphs, P = [top.get("edges", ())], [[1.0]]
+    elif top["kind"] == "markov":
+        graphs, P = list(top["graphs"]), top["transition"]
+    else:
+        raise ConfigError(
+            f"topology.kind = {top['kind']!r}: the theory needs a known graph set (static or markov)"
+        )
+    return build(graphs, P, s.references, s.n_nodes, meas["noise_var"], meas["noise_mean"], est["weights"])
+
+
+# -- spectral radius -------------------------------------------------------------
+def _operator(system: JumpLinearSystem) -> LinearOperator:
+    N, nb = system.n_modes, system.n_b
+    size = N * nb * nb
+    return LinearOperator(
+        (size, size), matvec=lambda x: system.apply_D(x.reshape(N, nb, nb)).ravel(), dtype=float
+    )
+
+
+def spectral_radius(system: JumpLinearSystem, method: str = "auto") -> float:
+    """ρ(𝒟_b): dense eigenvalues, or ARPACK on the matrix-free operator. 1.0 exactly when cut off."""
+    if np.isin(cut_off_nodes(system.n_nodes, system.graphs, system.references), system.nodes).any():
+        return 1.0  # 𝒟_b has eigenvalue 1 (eigenvector π_i·1 on a reference-free component)
+    if system.n_b == 0:
+        return 0.0
+    method = _method(system, method)
+    if method == "dense":
+        return float(np.abs(np.linalg.eigvals(system.D())).max())
+    size = system.n_modes * system.n_b**2
+    if size <= 2:
+        return float(np.abs(np.linalg.eigvals(system.D())).max())
+    v0 = np.ones(size)
+    vals = eigs(_operator(system), k=1, which="LM", v0=v0, tol=1e-12, return_eigenvectors=False)
+    return float(np.abs(vals).max())
+
+
+def _method(system: JumpLinearSystem, method: str) -> str:
+    if method not in ("auto", "dense", "matrix_free"):
+        raise ConfigError(f"method must be 'auto', 'dense' or 'matrix_free', got {method!r}")
+    if method == "auto":
+        return "dense" if system.n_modes * system.n_b**2 <= DENSE_MAX_UNKNOWNS else "matrix_free"
+    return method
+
+
+# -- steady state ------------------------------------------------------------------
+@dataclass(frozen=True)
+class SteadyState:
+    """Lemma ``ss-var``: limits of the error mean μ and correlation Q over V_b.
+
+    ``converges`` is False when ρ(𝒟_b) ≥ 1; then ``cut_off`` names the nodes with no
+    union-graph path to a reference (their entries are NaN; the rest are still exact).
+    """
+
+    rho: float
+    mean: pd.Series
+    correlation: pd.DataFrame
+    converges: bool
+    cut_off: tuple[int, ...]
+    method: str
+    residual: float
+
+    @property
+    def variance(self) -> pd.Series:
+        """diag(Q) − μ²."""
+        return pd.Series(np.diag(self.correlation.to_numpy()) - self.mean.to_numpy() ** 2, self.mean.index)
+
+    @property
+    def std(self) -> pd.Series:
+        return np.sqrt(self.variance.clip(lower=0))
+
+
+def _solve(
+    apply: Callable[[np.ndarray], np.ndarray], rhs: np.ndarray, dense: np.ndarray | None
+) -> tuple[np.ndarray, float]:
+    """Solve x − A x = rhs (shape kept) densely or by GMRES; returns x and the relative residual."""
+    b = rhs.ravel()
+    scale = np.linalg.norm(b)
+    if scale == 0:
+        return np.zeros_like(rhs), 0.0
+    if dense is not None:
+        x = np.linalg.solve(np.eye(len(b)) - dense, b)
+    else:
+        op = LinearOperator((len(b), len(b)), matvec=lambda y: y - apply(y.reshape(rhs.shape)).ravel())
+        x, info = gmres(op, b, rtol=_RTOL, atol=0.0, restart=min(len(b), 60), maxiter=200)
+        if info < 0:
+            raise RuntimeError("GMRES broke down on the steady-state equation")
+    x = x.reshape(rhs.shape)
+    res = float(np.linalg.norm((x - apply(x)).ravel() - b) / scale)
+    return x, res
+
+
+def _steady_state(system: JumpLinearSystem, method: str = "auto") -> SteadyState:
+    method = _method(system, method)
+    index = pd.Index(system.nodes, name="node")
+    cut = tuple(cut_off_nodes(system.n_nodes, system.graphs, system.references))
+    P = system.P
+    if not _irreducible(P):
+        raise ConfigError(
+            "transition: the chain is reducible, so the steady state depends on the initial mode; "
+            "use transient() with an initial distribution"
+        )
+    pi = system.pi
+    sub = system.subsystem(np.setdiff1d(system.nodes, cut)) if cut else system
+    rho_sub = spectral_radius(sub, method)  # < 1 iff the reached nodes converge
+    rho = 1.0 if cut else rho_sub
+    mean = np.full(system.n_b, np.nan)
+    Q = np.full((system.n_b, system.n_b), np.nan)
+    residual = np.nan
+    if rho_sub < 1 and sub.n_b:
+        dense = method == "dense"
+        q, r1 = _solve(sub.apply_C, sub.psi(pi), sub.C() if dense else None)
+        Qs, r2 = _solve(sub.apply_D, sub.R(q, pi), sub.D() if dense else None)
+        keep = np.flatnonzero(np.isin(system.nodes, sub.nodes))
+        mean[keep] = q.sum(axis=0)
+        Q[np.ix_(keep, keep)] = Qs.sum(axis=0)
+        residual = max(r1, r2)
+    corr = pd.DataFrame(Q, index=index, columns=index.rename("node_v"))
+    return SteadyState(
+        rho, pd.Series(mean, index, name="mean"), corr, bool(rho < 1 and not cut), cut, method, residual
+    )
+
+
+def _irreducible(P: np.ndarray) -> bool:
+    n_comp, _ = connected_components(csr_matrix(P > 0), directed=True, connection="strong")
+    return n_comp == 1
+
+
+def steady_state(
+    graphs: Sequence[Any],
+    transition: Any,
+    references: Sequence[int],
+    n_nodes: int,
+    noise_var: Any,
+    noise_mean: Any = 0.0,
+    weights: Any = None,
+    *,
+    method: str = "auto",
+) -> SteadyState:
+    """Lemma ``ss-var``'s limiting mean and correlation (``method``: auto | dense | matrix_free)."""
+    return build(graphs, transition, references, n_nodes, noise_var, noise_mean, weights).steady_state(method)
+
+
+# -- transient ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Transient:
+    """Exact μ(k), Q(k) for k = 0…K: ``mean`` and ``variance`` are DataFrames (index k, a column per node)."""
+
+    mean: pd.DataFrame
+    variance: pd.DataFrame
+    correlation: np.ndarray  # (K+1, n_b, n_b)
+
+
+def _node_vector(name: str, value: Any, system: JumpLinearSystem) -> np.ndarray:
+    if isinstance(value, Mapping | pd.Series):
+        return np.array([float(value[u]) for u in system.nodes])
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(system.n_b, float(arr))
+    if arr.shape == (system.n_nodes,):
+        return arr[system.nodes]
+    if arr.shape != (system.n_b,):
+        raise ConfigError(f"{name} must be a number, one value per node or per non-reference node")
+    return arr
+
+
+def _transient(
+    system: JumpLinearSystem,
+    iterations: int,
+    initial_mean: Any = 0.0,
+    initial_correlation: Any = None,
+    initial_distribution: Any = None,
+) -> Transient:
+    K = check_int("iterations", iterations, minimum=0)
+    mu0 = _node_vector("initial_mean", initial_mean, system)
+    Q0 = np.outer(mu0, mu0) if initial_correlation is None else np.asarray(initial_correlation, float)
+    if Q0.shape != (system.n_b, system.n_b):
+        raise ConfigError(f"initial_correlation must be ({system.n_b}, {system.n_b}), got {Q0.shape}")
+    p = system.pi if initial_distribution is None else np.asarray(initial_distribution, dtype=float)
+    if p.shape != (system.n_modes,) or (p < 0).any() or abs(p.sum() - 1) > 1e-9:
+        raise ConfigError(f"initial_distribution must be a probability vector of length {system.n_modes}")
+    q = p[:, None] * mu0[None, :]
+    Qm = p[:, None, None] * Q0[None, :, :]
+    means = np.empty((K + 1, system.n_b))
+    corrs = np.empty((K + 1, system.n_b, system.n_b))
+    for k in range(K + 1):
+        means[k], corrs[k] = q.sum(axis=0), Qm.sum(axis=0)
+        if k < K:
+            q, Qm = system.apply_C(q) + system.psi(p), system.apply_D(Qm) + system.R(q, p)
+            p = p @ system.P
+    cols = pd.Index(system.nodes, name="node")
+    ks = pd.RangeIndex(K + 1, name="k")
+    var = np.diagonal(corrs, axis1=1, axis2=2) - means**2
+    return Transient(pd.DataFrame(means, ks, cols), pd.DataFrame(var, ks, cols), corrs)
+
+
+def transient(
+    graphs: Sequence[Any],
+    transition: Any,
+    references: Sequence[int],
+    n_nodes: int,
+    noise_var: Any,
+    iterations: int,
+    noise_mean: Any = 0.0,
+    weights: Any = None,
+    *,
+    initial_mean: Any = 0.0,
+    initial_correlation: Any = None,
+    initial_distribution: Any = None,
+) -> Transient:
+    """Exact μ(k), Q(k), k = 0…``iterations``, from e(0)'s mean/correlation and θ(0)'s law."""
+    system = build(graphs, transition, references, n_nodes, noise_var, noise_mean, weights)
+    return system.transient(iterations, initial_mean, initial_correlation, initial_distribution)
