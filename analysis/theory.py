@@ -173,7 +173,7 @@ class JumpLinearSystem:
         inner = pi[:, None, None] * self.noise_covariances() + cross + cross.transpose(0, 2, 1)
         return np.tensordot(self.P.T, inner, axes=1)
 
-    def subsystem(self, keep: Sequence[int]) -> JumpLinearSystem:
+    def subsystem(self, keep: Sequence[int] | np.ndarray) -> JumpLinearSystem:
         """The system restricted to the node ids ``keep`` (a union of union-graph components)."""
         idx = np.flatnonzero(np.isin(self.nodes, keep))
         return JumpLinearSystem(

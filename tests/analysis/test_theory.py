@@ -162,3 +162,25 @@ def test_bad_input(kwargs: dict, message: str) -> None:
 def test_reducible_chain_needs_transient() -> None:
     with pytest.raises(ConfigError, match="reducible"):
         theory.steady_state([[[0, 1]], [[0, 1]]], [[1.0, 0.0], [0.0, 1.0]], [0], 2, VAR)
+
+
+def test_fast_engine_follows_the_transient() -> None:
+    """netsim.run(engine="fast") and from_scenario agree on J, B and the noise sign convention (γ ≠ 0)."""
+    import netsim
+
+    spec = {
+        "network": {"nodes": 4, "references": [0]},
+        "topology": {"kind": "markov", "graphs": GRAPHS, "transition": P.tolist(), "initial": [0, 0, 1]},
+        "measurement": {"noise_mean": 0.004, "noise_var": VAR},
+        "estimator": {"iterations": 40, "initial_log_skew": 0.02},
+    }
+    runs = 4000
+    result = netsim.run(spec, runs=runs, seed=3, engine="fast")
+    system = theory.from_scenario(result.scenario)
+    tr = system.transient(40, initial_mean=0.02, initial_distribution=[0, 0, 1])
+    e = result.estimates[result.estimates["quantity"] == "log_skew"]
+    for (k, u), x in e[e["k"].isin([1, 4, 40]) & (e["node"] > 0)].groupby(["k", "node"])["error"]:
+        x = x.to_numpy()
+        se_var = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / runs)
+        assert abs(x.mean() - tr.mean.loc[k, u]) <= 4 * x.std() / np.sqrt(runs) + 1e-12, (k, u)
+        assert abs(x.var() - tr.variance.loc[k, u]) <= 4 * se_var + 1e-12, (k, u)

@@ -1,0 +1,284 @@
+"""From ``estimates`` tables (design.md §7) to tidy error statistics across Monte Carlo runs.
+
+Every function takes a DataFrame or a Parquet file / dataset directory. Parquet input is
+read in slices of whole groups (all rows of a set of nodes, or of runs), each at most
+``max_rows`` rows, so results far larger than memory are summarized exactly.
+
+``error_stats`` columns: quantity, node, k (or t_bin), t (mean global time, s), n (runs),
+mean, mean_se, var, var_se, mse, mse_se, rmse and one column per quantile (q5, q50, …).
+Standard errors: s/√n for the mean; √((m₄ − s⁴(n−3)/(n−1))/n) for the variance; the
+sample SD of e²/√n for the MSE.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, TypeAlias
+
+import numpy as np
+import pandas as pd
+
+from netsim.validate import ConfigError, check_positive
+
+__all__ = [
+    "error_stats",
+    "time_error",
+    "global_skew",
+    "local_skew",
+    "graph_edges",
+    "time_to_accuracy",
+    "read_estimates",
+]
+
+Source: TypeAlias = pd.DataFrame | str | Path
+MAX_ROWS = 4_000_000
+_COLUMNS = ["run", "node", "quantity", "k", "t", "estimate", "truth", "error"]
+
+
+def _dataset(path: str | Path) -> Any:
+    import pyarrow.dataset as ds
+
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError(f"estimates: no such file or directory: {p}")
+    if p.is_dir():  # files named estimates*.parquet or under a directory named estimates
+        found = sorted(p.rglob("*.parquet"))
+        files = [f for f in found if f.name.startswith("estimates") or f.parent.name == "estimates"]
+    else:
+        files = [p]
+    if not files:
+        raise ConfigError(f"estimates: no estimates*.parquet files under {p}")
+    return ds.dataset([str(f) for f in files], format="parquet")
+
+
+def _filters(quantities: Sequence[str] | None) -> Any:
+    import pyarrow.compute as pc
+
+    return None if quantities is None else pc.field("quantity").isin(list(quantities))
+
+
+def read_estimates(source: Source, quantities: Sequence[str] | None = None) -> pd.DataFrame:
+    """The whole table (only for inputs that fit in memory)."""
+    if isinstance(source, pd.DataFrame):
+        return source if quantities is None else source[source["quantity"].isin(quantities)]
+    table = _dataset(source).to_table(filter=_filters(quantities))
+    return table.to_pandas()
+
+
+def _slices(
+    source: Source, key: str, quantities: Sequence[str] | None, max_rows: int, columns: list[str]
+) -> Iterator[pd.DataFrame]:
+    """Frames holding all rows of disjoint sets of ``key`` values (node or run)."""
+    if isinstance(source, pd.DataFrame):
+        missing = set(columns) - set(source.columns)
+        if missing:
+            raise ConfigError(f"estimates: missing columns {sorted(missing)}")
+        df = source if quantities is None else source[source["quantity"].isin(quantities)]
+        yield df[columns]
+        return
+    import pyarrow.compute as pc
+
+    data = _dataset(source)
+    missing = set(columns) - set(data.schema.names)
+    if missing:
+        raise ConfigError(f"estimates: missing columns {sorted(missing)}")
+    flt = _filters(quantities)
+    counts = data.to_table(columns=[key], filter=flt).column(key).value_counts().to_pylist()
+    sizes = sorted((c["values"], c["counts"]) for c in counts)
+    group: list[int] = []
+    rows = 0
+    for value, n in [*sizes, (None, 0)]:
+        if group and (value is None or rows + n > max_rows):
+            cond = pc.field(key).isin(group)
+            yield data.to_table(columns=columns, filter=cond if flt is None else cond & flt).to_pandas()
+            group, rows = [], 0
+        if value is not None:
+            group.append(value)
+            rows += n
+
+
+def _qname(p: float) -> str:
+    return f"q{100 * p:g}"
+
+
+def _summarize(df: pd.DataFrame, keys: list[str], quantiles: Sequence[float]) -> pd.DataFrame:
+    g = df.groupby(keys, observed=True, sort=True)
+    e = g["error"]
+    out = e.agg(n="count", mean="mean", var="var")
+    out["t"] = g["t"].mean()
+    dev4 = (df["error"] - e.transform("mean")) ** 4
+    sq = df["error"] ** 2
+    m4 = dev4.groupby([df[k] for k in keys], observed=True).mean()
+    n = out["n"]
+    out["mean_se"] = np.sqrt(out["var"] / n)
+    with np.errstate(invalid="ignore"):
+        out["var_se"] = np.sqrt(((m4 - out["var"] ** 2 * (n - 3) / (n - 1)) / n).clip(lower=0))
+    sq_g = sq.groupby([df[k] for k in keys], observed=True)
+    out["mse"] = sq_g.mean()
+    out["mse_se"] = sq_g.std() / np.sqrt(n)
+    out["rmse"] = np.sqrt(out["mse"])
+    if quantiles:
+        qs = e.quantile(list(quantiles)).unstack()
+        qs.columns = [_qname(p) for p in qs.columns]
+        out = out.join(qs)
+    cols = ["t", "n", "mean", "mean_se", "var", "var_se", "mse", "mse_se", "rmse"]
+    return out[cols + [_qname(p) for p in quantiles]].reset_index()
+
+
+def error_stats(
+    source: Source,
+    *,
+    quantities: Sequence[str] | None = None,
+    quantiles: Sequence[float] = (0.05, 0.5, 0.95),
+    bin_s: float | None = None,
+    scale: float = 1.0,
+    max_rows: int = MAX_ROWS,
+) -> pd.DataFrame:
+    """Per quantity, node and iteration k (or global-time bin of ``bin_s``): error moments across runs.
+
+    ``scale`` multiplies the errors first (1e6 turns a time error in s into µs).
+    """
+    for p in quantiles:
+        if not 0 <= p <= 1:
+            raise ConfigError(f"quantiles must lie in [0, 1], got {p}")
+    key = "k" if bin_s is None else "t_bin"
+    parts = []
+    for df in _slices(source, "node", quantities, max_rows, ["node", "quantity", "k", "t", "error"]):
+        df = df.assign(error=df["error"] * scale)
+        if bin_s is not None:
+            df = df.assign(t_bin=np.floor(df["t"] / check_positive("bin_s", bin_s)) * bin_s)
+        parts.append(_summarize(df, ["quantity", "node", key], quantiles))
+    out = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+    return out.sort_values(["quantity", "node", key], ignore_index=True) if len(out) else out
+
+
+def time_error(estimates: pd.DataFrame, offset_model: str = "paper") -> pd.DataFrame:
+    """Rows of quantity ``time``: t̂_u − t in s (and ``error_us``), derived from clock estimates if absent.
+
+    The local clock reads τ = α t + β; a node's estimate of global time is
+    t̂ = (τ − β̂)/α̂ (offset_model ``paper``) or τ/α̂ − ŷ (``skew_compensated``, y = β/α).
+    """
+    if (estimates["quantity"] == "time").any():
+        out = estimates[estimates["quantity"] == "time"].copy()
+    else:
+        keys = ["run", "node", "k", "t"]
+        s = estimates[estimates["quantity"] == "log_skew"].set_index(keys)
+        o = estimates[estimates["quantity"] == "offset"].set_index(keys)
+        if s.empty or len(s) != len(o):
+            raise ConfigError(
+                "estimates: time errors need log_skew and offset rows for the same (run, node, k)"
+            )
+        o = o.reindex(s.index)
+        t = s.index.get_level_values("t").to_numpy()
+        alpha, alpha_hat = np.exp(s["truth"].to_numpy()), np.exp(s["estimate"].to_numpy())
+        if offset_model == "paper":
+            tau = alpha * t + o["truth"].to_numpy()
+            t_hat = (tau - o["estimate"].to_numpy()) / alpha_hat
+        elif offset_model == "skew_compensated":
+            tau = alpha * (t + o["truth"].to_numpy())
+            t_hat = tau / alpha_hat - o["estimate"].to_numpy()
+        else:
+            raise ConfigError(f"offset_model must be 'paper' or 'skew_compensated', got {offset_model!r}")
+        out = s.reset_index()[keys].assign(quantity="time", estimate=t_hat, truth=t, error=t_hat - t)
+        out = out[_COLUMNS]
+    out["error_us"] = out["error"] * 1e6
+    return out.reset_index(drop=True)
+
+
+def global_skew(source: Source, quantity: str = "time", max_rows: int = MAX_ROWS) -> pd.DataFrame:
+    """Per run and k: max_u e_u − min_u e_u (largest pairwise gap); columns run, k, t, global_skew."""
+    parts = []
+    for df in _slices(source, "run", [quantity], max_rows, ["run", "node", "k", "t", "error"]):
+        g = df.groupby(["run", "k"], observed=True)
+        part = g["error"].agg(["max", "min"])
+        parts.append(pd.DataFrame({"t": g["t"].mean(), "global_skew": part["max"] - part["min"]}))
+    return pd.concat(parts).sort_index().reset_index() if parts else pd.DataFrame()
+
+
+def graph_edges(topology: pd.DataFrame, graphs: Sequence[Any], iteration_s: float) -> pd.DataFrame:
+    """Expand a ``topology`` table of Markov graph ids into edges per (run, k): columns run, k, u, v."""
+    T = check_positive("iteration_s", iteration_s)
+    rows = []
+    for gid, group in topology.groupby("graph_id"):
+        e = np.asarray(graphs[int(gid)], dtype=np.int64).reshape(-1, 2)
+        k = np.rint(group["t"].to_numpy() / T).astype(np.int64)
+        run = group["run"].to_numpy()
+        rows.append(
+            pd.DataFrame(
+                {
+                    "run": np.repeat(run, len(e)),
+                    "k": np.repeat(k, len(e)),
+                    "u": np.tile(e[:, 0], len(run)),
+                    "v": np.tile(e[:, 1], len(run)),
+                }
+            )
+        )
+    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=["run", "k", "u", "v"])
+
+
+def local_skew(source: Source, edges: Any, quantity: str = "time", max_rows: int = MAX_ROWS) -> pd.DataFrame:
+    """Per run and k: max over the edges present of |e_u − e_v|; columns run, k, t, local_skew.
+
+    ``edges``: an (m, 2) array for a static graph, or a DataFrame run, k, u, v (see
+    ``graph_edges``). Instants without edges have no row.
+    """
+    static = not isinstance(edges, pd.DataFrame)
+    if static:
+        arr = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        edges = pd.DataFrame({"u": arr[:, 0], "v": arr[:, 1]})
+    on = ["u"] if static else ["run", "k", "u"]
+    parts = []
+    for df in _slices(source, "run", [quantity], max_rows, ["run", "node", "k", "t", "error"]):
+        e = df.rename(columns={"node": "u", "error": "e_u"})
+        pairs = e.merge(edges, on=on) if static else edges.merge(e, on=on)
+        pairs = pairs.merge(
+            df.rename(columns={"node": "v", "error": "e_v"})[["run", "k", "v", "e_v"]], on=["run", "k", "v"]
+        )
+        pairs["gap"] = (pairs["e_u"] - pairs["e_v"]).abs()
+        g = pairs.groupby(["run", "k"], observed=True)
+        parts.append(pd.DataFrame({"t": g["t"].mean(), "local_skew": g["gap"].max()}))
+    return pd.concat(parts).sort_index().reset_index() if parts else pd.DataFrame()
+
+
+def _settle(df: pd.DataFrame, keys: list[str], bad: pd.Series) -> pd.DataFrame:
+    """First k from which ``bad`` stays False to the end of each group; NaN if the last k is bad."""
+    last_bad = df.loc[bad, keys + ["k"]].groupby(keys, observed=True)["k"].max().rename("last_bad")
+    d = df[keys + ["k", "t"]].join(last_bad, on=keys)
+    after = d[d["last_bad"].isna() | (d["k"] > d["last_bad"])]
+    first = after.sort_values("k").groupby(keys, observed=True)[["k", "t"]].first()
+    groups = df.groupby(keys, observed=True).size().index
+    out = first.reindex(groups)
+    out["reached"] = out["k"].notna()
+    return out.reset_index()
+
+
+def time_to_accuracy(
+    source: Source,
+    threshold: float,
+    *,
+    quantity: str = "log_skew",
+    statistic: str = "rmse",
+    per_run: bool = False,
+    max_rows: int = MAX_ROWS,
+) -> pd.DataFrame:
+    """The first k (and mean t) from which the error stays within ``threshold`` to the end.
+
+    Across runs (default): ``statistic`` (rmse | abs_mean | any quantile column such as
+    q95, |·| taken) per node. ``per_run``: |error| per run and node. Columns: node (and
+    run), k, t, reached.
+    """
+    thr = check_positive("threshold", threshold)
+    if per_run:
+        parts = []
+        for df in _slices(source, "node", [quantity], max_rows, ["run", "node", "k", "t", "error"]):
+            parts.append(_settle(df, ["node", "run"], df["error"].abs() > thr))
+        return pd.concat(parts, ignore_index=True).sort_values(["node", "run"], ignore_index=True)
+    stats = error_stats(source, quantities=[quantity], max_rows=max_rows)
+    if statistic == "abs_mean":
+        value = stats["mean"].abs()
+    elif statistic in stats.columns and statistic not in ("quantity", "node", "k", "t", "n"):
+        value = stats[statistic].abs()
+    else:
+        raise ConfigError(f"statistic must be rmse, abs_mean or a quantile column, got {statistic!r}")
+    return _settle(stats, ["node"], value > thr)
