@@ -7,7 +7,7 @@ providers: ``RangeTopology`` (unit disk + i.i.d. link failure per snapshot),
 ``StaticTopology``. Trace files: ns-2 ``setdest`` and BonnMotion ``.movements``.
 """
 
-from mobility.connectivity import RangeTopology, Snapshot
+from mobility.connectivity import RangeTopology, Snapshot, edge_set_id
 from mobility.formulas import (
     mean_leg_length,
     rwp_mean_speed,
@@ -36,6 +36,7 @@ __all__ = [
     "Topology",
     "WaypointTrace",
     "check_transition",
+    "edge_set_id",
     "mean_leg_length",
     "read_bonnmotion",
     "read_ns2",

@@ -11,8 +11,8 @@ time cost one search.
 
 from __future__ import annotations
 
+import hashlib
 import math
-from collections.abc import Hashable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -21,7 +21,7 @@ from mobility.positions import PositionModel
 from netsim import rng
 from netsim.validate import ConfigError, check_int, check_positive, check_probability
 
-__all__ = ["RangeTopology", "Snapshot"]
+__all__ = ["RangeTopology", "Snapshot", "edge_set_id"]
 
 
 class Snapshot:
@@ -64,6 +64,12 @@ class Snapshot:
         self._indices[replica] = both[:, 1]
 
 
+def edge_set_id(edges: np.ndarray) -> int:
+    """A 63-bit BLAKE2b digest of a canonical (u < v, sorted) edge array: the same in every run."""
+    data = np.ascontiguousarray(edges, dtype=np.int64).tobytes()
+    return int.from_bytes(hashlib.blake2b(data, digest_size=8).digest(), "little") >> 1
+
+
 class RangeTopology:
     """Who hears whom: within ``range_m`` of each other, unless the link failed this snapshot.
 
@@ -99,7 +105,6 @@ class RangeTopology:
             self._radius = self.range_m
         self._seed = seed
         self._cache: Snapshot | None = None
-        self._graph_ids: dict[Hashable, int] = {}
         self._sequence: dict[int, int] = {}
 
     @property
@@ -152,13 +157,16 @@ class RangeTopology:
 
     # -- the graph sequence, for the Markov-order analysis -----------------------
     def graph_id(self, t: float) -> int:
-        """Canonical id of the edge set at ``t`` (ids in order of first appearance)."""
+        """Content id of the edge set at ``t`` (``edge_set_id``): equal ids, equal graphs."""
         s = self.snapshot_index(t)
         gid = self._sequence.get(s)
         if gid is None:
-            key = self.edges(t).tobytes()
-            gid = self._sequence[s] = self._graph_ids.setdefault(key, len(self._graph_ids))
+            gid = self._sequence[s] = edge_set_id(self.edges(t))
         return gid
+
+    def graph_ids_at(self, t: float) -> np.ndarray:
+        """Every replica's edge-set id at ``t``."""
+        return np.array([edge_set_id(e) for e in self.edges_all(t)], dtype=np.int64)
 
     def graph_sequence(self, until_s: float) -> np.ndarray:
         """Graph ids of snapshots 0, 1, … up to the one containing ``until_s``."""

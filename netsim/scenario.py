@@ -1,32 +1,43 @@
-"""Scenarios for ``netsim.run``: a validated, immutable description of one experiment.
+"""Scenarios: one validated, immutable description of everything a run needs.
 
-A scenario is built from a nested dict (the TOML layout below); every error names
-the field path and the rule. Sections and keys (units in the names):
+Built from a nested dict, a TOML file or a built-in name (``load_scenario``). Every
+error names the field path and the rule; unknown keys get the closest valid name.
+Top-level ``description`` (text) and these tables (units in the key names):
 
-* ``network``: nodes, references (ids; ≥ 1), skew_ppm and offset_s (a list per node,
-  or ``{uniform = [lo, hi]}``; references get 0 unless listed explicitly).
+* ``run``: runs, seed, engine (fast | des), batch_runs — defaults for ``clocknet run``.
+* ``network``: nodes, references (ids; ≥ 1), skew_ppm and offset_s (a number, a list per
+  node, or ``{uniform = [lo, hi]}``; references get 0 under ``uniform``).
 * ``topology``: kind = static (edges) | markov (graphs, transition, dwell_s, initial) |
-  rwp (area_m, speed_mps, pause_s, range_m, failure_p, snapshot_s).
+  rwp (area_m, speed_mps, pause_s, range_m, failure_p, snapshot_s) | random_walk
+  (area_m, step_std_m, step_s, range_m, failure_p, snapshot_s).
 * ``measurement`` (fast engine): noise_mean, noise_var.
 * ``estimator``: iterations, iteration_s, weights (unit | inverse_variance),
   offset_model (paper | skew_compensated), k0, initial_log_skew, initial_offset.
-* ``sync`` (des engine): rounds, min_rounds, spacing_s, start_s (after each boundary).
+* ``sync`` (des): rounds, min_rounds, spacing_s, start_s (after each boundary).
 * ``channel`` (des): delay = {kind = constant|uniform|exponential|gamma|truncnormal, …},
   loss = {kind = none|bernoulli|gilbert_elliott, …}.
-* ``clocks`` (des): resolution_s, read_jitter_s.
+* ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
+  change_interval_s, bounds_ppm} (or none).
+* ``record``: messages, measurements, estimates, topology (true/false per table).
+* ``report``: nodes (to plot), entropy_max_order (0: no Markov-order test), theory.
 """
 
 from __future__ import annotations
 
 import copy
+import difflib
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from netsim import rng
+from netsim.clock import Drift
 from netsim.delay import (
     ConstantDelay,
     DelayModel,
@@ -36,11 +47,19 @@ from netsim.delay import (
     UniformDelay,
 )
 from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
-from netsim.validate import ConfigError, check_finite, check_int, check_nonnegative, check_positive
+from netsim.validate import (
+    ConfigError,
+    check_finite,
+    check_int,
+    check_nonnegative,
+    check_positive,
+    check_probability,
+)
 
-__all__ = ["Scenario", "as_scenario"]
+__all__ = ["Scenario", "as_scenario", "load_scenario", "builtin_scenarios", "set_field", "parse_value"]
 
 DEFAULTS: dict[str, dict[str, Any]] = {
+    "run": {"runs": 1, "seed": 0, "engine": "fast", "batch_runs": 100},
     "network": {"references": [0], "skew_ppm": 0.0, "offset_s": 0.0},
     "topology": {"kind": "static", "edges": []},
     "measurement": {"noise_mean": 0.0, "noise_var": 1e-4},
@@ -55,48 +74,79 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     },
     "sync": {"rounds": 4, "min_rounds": 2, "spacing_s": 0.01, "start_s": 0.05},
     "channel": {"delay": {"kind": "constant", "delay_s": 1e-3}, "loss": {"kind": "none"}},
-    "clocks": {"resolution_s": 0.0, "read_jitter_s": 0.0},
+    "clocks": {"resolution_s": 0.0, "read_jitter_s": 0.0, "drift": "none"},
+    "record": {"messages": True, "measurements": True, "estimates": True, "topology": True},
+    "report": {"nodes": [], "entropy_max_order": 0, "theory": True},
 }
-_TOPOLOGY_KEYS = {
-    "static": {"kind", "edges"},
-    "markov": {"kind", "graphs", "transition", "dwell_s", "initial"},
-    "rwp": {"kind", "area_m", "speed_mps", "pause_s", "range_m", "failure_p", "snapshot_s"},
+_MOBILITY = {"range_m": 100.0, "failure_p": 0.0, "area_m": [1000.0, 1000.0]}
+TOPOLOGY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "static": {"edges": []},
+    "markov": {"dwell_s": None, "initial": None},
+    "rwp": {**_MOBILITY, "speed_mps": [10.0, 50.0], "pause_s": 0.1, "snapshot_s": None},
+    "random_walk": {**_MOBILITY, "step_std_m": 1.0, "step_s": 1.0, "snapshot_s": None},
 }
+_REQUIRED = {"markov": ("graphs", "transition")}
+_ENGINES = ("des", "fast")
 
 
-def _merge(spec: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    out = copy.deepcopy(DEFAULTS)
+def _suggest(word: Any, known: Any) -> str:
+    close = difflib.get_close_matches(str(word), [str(k) for k in known], n=1)
+    return f"; did you mean {close[0]!r}?" if close else f"; known: {sorted(map(str, known))}"
+
+
+def _table(path: str, value: Any) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{path} must be a table, got {type(value).__name__}")
+    return value
+
+
+def _keys(path: str, body: Mapping[str, Any], allowed: Any) -> None:
+    for key in body:
+        if key not in allowed:
+            where = f"{path}.{key}" if path else str(key)
+            raise ConfigError(f"unknown key {where}{_suggest(key, allowed)}")
+
+
+def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """Defaults overlaid with ``spec`` (one level deep; a new topology kind starts afresh)."""
+    _table("scenario", spec)
+    _keys("", spec, {*DEFAULTS, "description"})
+    out: dict[str, Any] = copy.deepcopy(DEFAULTS)
+    description = spec.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError("description must be a string")
     for section, body in spec.items():
-        if section not in DEFAULTS:
-            raise ConfigError(f"unknown section {section!r}; known: {sorted(DEFAULTS)}")
-        if not isinstance(body, Mapping):
-            raise ConfigError(f"{section} must be a table")
-        if section == "topology" and "kind" in body and body["kind"] != "static":
-            out[section] = {}
+        if section == "description":
+            continue
+        body = _table(section, body)
+        if section == "topology":
+            kind = body.get("kind", "static")
+            if kind not in TOPOLOGY_DEFAULTS:
+                raise ConfigError(f"topology.kind must be one of {sorted(TOPOLOGY_DEFAULTS)}, got {kind!r}")
+            allowed = {"kind", *TOPOLOGY_DEFAULTS[kind], *_REQUIRED.get(kind, ())}
+            _keys("topology", body, allowed)
+            out["topology"] = {"kind": kind, **copy.deepcopy(TOPOLOGY_DEFAULTS[kind])}
+            for key in _REQUIRED.get(kind, ()):
+                if key not in body:
+                    raise ConfigError(f"topology.{key} is required for kind = {kind!r}")
+        else:
+            _keys(section, body, set(DEFAULTS[section]) | ({"nodes"} if section == "network" else set()))
         for key, value in body.items():
-            out[section][key] = value
+            out[section][key] = copy.deepcopy(value) if not callable(value) else value
     if "nodes" not in out["network"]:
         raise ConfigError("network.nodes is required")
-    kind = out["topology"].get("kind")
-    if kind not in _TOPOLOGY_KEYS:
-        raise ConfigError(f"topology.kind must be one of {sorted(_TOPOLOGY_KEYS)}, got {kind!r}")
-    for section in DEFAULTS:
-        allowed = (
-            _TOPOLOGY_KEYS[kind]
-            if section == "topology"
-            else set(DEFAULTS[section]) | ({"nodes"} if section == "network" else set())
-        )
-        for key in out[section]:
-            if key not in allowed:
-                raise ConfigError(f"unknown key {section}.{key}; known: {sorted(allowed)}")
+    out["description"] = description
     return out
 
 
 def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.random.Generator) -> np.ndarray:
     if isinstance(value, Mapping):
-        if set(value) != {"uniform"} or len(value["uniform"]) != 2:
+        if set(value) != {"uniform"}:
             raise ConfigError(f"{field} must be a number, a list per node or {{uniform = [lo, hi]}}")
-        lo, hi = (check_finite(f"{field}.uniform", x) for x in value["uniform"])
+        lohi = value["uniform"]
+        if not isinstance(lohi, list | tuple) or len(lohi) != 2:
+            raise ConfigError(f"{field}.uniform must be [lo, hi]")
+        lo, hi = (check_finite(f"{field}.uniform[{i}]", x) for i, x in enumerate(lohi))
         if lo > hi:
             raise ConfigError(f"{field}.uniform must have lo <= hi, got {[lo, hi]}")
         out = gen.uniform(lo, hi, n)
@@ -109,25 +159,31 @@ def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.ran
     return np.full(n, check_finite(field, value))
 
 
-def _delay(spec: Mapping[str, Any]) -> DelayModel:
-    kinds = {
-        "constant": ConstantDelay,
-        "uniform": UniformDelay,
-        "exponential": ExponentialDelay,
-        "gamma": GammaDelay,
-        "truncnormal": TruncatedNormalDelay,
-    }
-    return _model("channel.delay", spec, kinds)
+def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]]:
+    if not isinstance(value, list | tuple):
+        raise ConfigError(f"{field} must be a list of [u, v] pairs")
+    out = []
+    for i, e in enumerate(value):
+        if not isinstance(e, list | tuple) or len(e) != 2:
+            raise ConfigError(f"{field}[{i}] must be a pair [u, v], got {e!r}")
+        u, v = (check_int(f"{field}[{i}][{j}]", x, minimum=0) for j, x in enumerate(e))
+        for node in (u, v):
+            if node >= n:
+                raise ConfigError(f"{field}[{i}] names node {node}, but network.nodes = {n} (ids 0..{n - 1})")
+        out.append((u, v))
+    return out
 
 
-def _loss(spec: Mapping[str, Any]) -> LossModel:
-    kinds = {"none": NoLoss, "bernoulli": BernoulliLoss, "gilbert_elliott": GilbertElliottLoss}
-    return _model("channel.loss", spec, kinds)
+def _pair(field: str, value: Any, check: Any = check_positive) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ConfigError(f"{field} must be a pair [a, b], got {value!r}")
+    return check(f"{field}[0]", value[0]), check(f"{field}[1]", value[1])
 
 
 def _model(field: str, spec: Any, kinds: Mapping[str, type]) -> Any:
-    if not isinstance(spec, Mapping) or spec.get("kind") not in kinds:
-        raise ConfigError(f"{field}.kind must be one of {sorted(kinds)}")
+    spec = _table(field, spec)
+    if spec.get("kind") not in kinds:
+        raise ConfigError(f"{field}.kind must be one of {sorted(kinds)}, got {spec.get('kind')!r}")
     params = {k: v for k, v in spec.items() if k != "kind"}
     try:
         return kinds[spec["kind"]](**params)
@@ -135,6 +191,116 @@ def _model(field: str, spec: Any, kinds: Mapping[str, type]) -> Any:
         raise ConfigError(f"{field}: {exc}") from None
     except ConfigError as exc:
         raise ConfigError(f"{field}.{exc}") from None
+
+
+_DELAYS = {
+    "constant": ConstantDelay,
+    "uniform": UniformDelay,
+    "exponential": ExponentialDelay,
+    "gamma": GammaDelay,
+    "truncnormal": TruncatedNormalDelay,
+}
+_LOSSES = {"none": NoLoss, "bernoulli": BernoulliLoss, "gilbert_elliott": GilbertElliottLoss}
+
+
+def _drift(spec: Any) -> Drift | None:
+    if spec == "none" or spec is None:
+        return None
+    body = _table("clocks.drift", spec)
+    _keys("clocks.drift", body, {"step_std_ppm", "change_interval_s", "bounds_ppm"})
+    try:
+        kwargs = dict(body)
+        if "bounds_ppm" in kwargs:
+            kwargs["bounds_ppm"] = _pair("clocks.drift.bounds_ppm", kwargs["bounds_ppm"], check_finite)
+        return Drift(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"clocks.drift: {exc}") from None
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith("clocks.") else f"clocks.{msg}") from None
+
+
+def _bool(field: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{field} must be true or false, got {value!r}")
+    return value
+
+
+def _validate(m: dict[str, Any], n: int) -> None:
+    """Every field but the network's (checked in ``from_dict``) and the topology's providers."""
+    r = m["run"]
+    check_int("run.runs", r["runs"], minimum=1)
+    check_int("run.seed", r["seed"], minimum=0)
+    check_int("run.batch_runs", r["batch_runs"], minimum=1)
+    if r["engine"] not in _ENGINES:
+        raise ConfigError(f"run.engine must be 'des' or 'fast', got {r['engine']!r}")
+    est = m["estimator"]
+    check_int("estimator.iterations", est["iterations"], minimum=1)
+    check_positive("estimator.iteration_s", est["iteration_s"])
+    check_int("estimator.k0", est["k0"], minimum=0)
+    check_finite("estimator.initial_log_skew", est["initial_log_skew"])
+    check_finite("estimator.initial_offset", est["initial_offset"])
+    if est["weights"] not in ("unit", "inverse_variance") and not callable(est["weights"]):
+        raise ConfigError(
+            f"estimator.weights must be 'unit', 'inverse_variance' or a callable, got {est['weights']!r}"
+        )
+    if est["offset_model"] not in ("paper", "skew_compensated"):
+        raise ConfigError(
+            f"estimator.offset_model must be 'paper' or 'skew_compensated', got {est['offset_model']!r}"
+        )
+    check_finite("measurement.noise_mean", m["measurement"]["noise_mean"])
+    check_nonnegative("measurement.noise_var", m["measurement"]["noise_var"])
+    sync = m["sync"]
+    rounds = check_int("sync.rounds", sync["rounds"], minimum=1)
+    check_int("sync.min_rounds", sync["min_rounds"], minimum=1)
+    if sync["min_rounds"] > rounds:
+        raise ConfigError(f"sync.min_rounds must be <= sync.rounds, got {sync['min_rounds']} > {rounds}")
+    spacing = check_positive("sync.spacing_s", sync["spacing_s"])
+    start = check_nonnegative("sync.start_s", sync["start_s"])
+    if start + rounds * spacing >= est["iteration_s"]:
+        raise ConfigError("sync: start_s + rounds·spacing_s must fit inside estimator.iteration_s")
+    ch = _table("channel", m["channel"])
+    _keys("channel", ch, {"delay", "loss"})
+    _model("channel.delay", ch["delay"], _DELAYS)
+    _model("channel.loss", ch["loss"], _LOSSES)
+    clk = m["clocks"]
+    check_nonnegative("clocks.resolution_s", clk["resolution_s"])
+    check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"])
+    _drift(clk["drift"])
+    for key, value in m["record"].items():
+        _bool(f"record.{key}", value)
+    rep = m["report"]
+    if not isinstance(rep["nodes"], list | tuple):
+        raise ConfigError("report.nodes must be a list of node ids")
+    for i, u in enumerate(rep["nodes"]):
+        if check_int(f"report.nodes[{i}]", u, minimum=0) >= n:
+            raise ConfigError(f"report.nodes[{i}] = {u} is not a node id (0..{n - 1})")
+    check_int("report.entropy_max_order", rep["entropy_max_order"], minimum=0)
+    _bool("report.theory", rep["theory"])
+    top = m["topology"]
+    if top["kind"] == "static":
+        _edges("topology.edges", top["edges"], n)
+    elif top["kind"] == "markov":
+        if not isinstance(top["graphs"], list | tuple) or not top["graphs"]:
+            raise ConfigError("topology.graphs must be a non-empty list of edge lists")
+        for i, g in enumerate(top["graphs"]):
+            _edges(f"topology.graphs[{i}]", g, n)
+        if top["dwell_s"] is not None:
+            check_positive("topology.dwell_s", top["dwell_s"])
+    else:
+        _pair("topology.area_m", top["area_m"])
+        check_positive("topology.range_m", top["range_m"])
+        check_probability("topology.failure_p", top["failure_p"])
+        if top["snapshot_s"] is not None:
+            check_positive("topology.snapshot_s", top["snapshot_s"])
+        if top["kind"] == "rwp":
+            lo, hi = _pair("topology.speed_mps", top["speed_mps"])
+            if lo > hi:
+                raise ConfigError(f"topology.speed_mps must have min <= max, got {[lo, hi]}")
+            check_nonnegative("topology.pause_s", top["pause_s"])
+        else:
+            check_nonnegative("topology.step_std_m", top["step_std_m"])
+            check_positive("topology.step_s", top["step_s"])
 
 
 def _freeze(value: Any) -> Any:
@@ -146,20 +312,30 @@ def _freeze(value: Any) -> Any:
     return value
 
 
+def _thaw(value: Any) -> Any:
+    """Plain dicts and lists again (JSON/TOML-ready)."""
+    if isinstance(value, Mapping):
+        return {k: _thaw(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_thaw(v) for v in value]
+    return value
+
+
 @dataclass(frozen=True)
 class Scenario:
-    """A validated experiment description; build with ``Scenario.from_dict`` or ``as_scenario``."""
+    """A validated experiment description; build with ``load_scenario`` or ``Scenario.from_dict``."""
 
-    spec: Mapping[str, Mapping[str, Any]]
+    spec: Mapping[str, Any]
     n_nodes: int
     references: tuple[int, ...]
     skew_ppm: tuple[float, ...]
     offset_s: tuple[float, ...]
 
     @classmethod
-    def from_dict(cls, spec: Mapping[str, Any], seed: int = 0) -> Scenario:
+    def from_dict(cls, spec: Mapping[str, Any], seed: int | np.random.SeedSequence = 0) -> Scenario:
+        """Validate ``spec``; ``seed`` draws the true clocks given as distributions."""
         merged = _merge(spec)
-        net, est = merged["network"], merged["estimator"]
+        net = merged["network"]
         n = check_int("network.nodes", net["nodes"], minimum=1)
         refs = net["references"]
         if not isinstance(refs, list | tuple) or len(refs) == 0:
@@ -168,37 +344,31 @@ class Scenario:
             check_int(f"network.references[{i}]", r, minimum=0)
             if r >= n:
                 raise ConfigError(f"network.references[{i}] = {r} is not a node id (0..{n - 1})")
-        check_int("estimator.iterations", est["iterations"], minimum=1)
-        check_positive("estimator.iteration_s", est["iteration_s"])
-        check_int("estimator.k0", est["k0"], minimum=0)
-        if est["weights"] not in ("unit", "inverse_variance") and not callable(est["weights"]):
-            raise ConfigError(
-                f"estimator.weights must be 'unit', 'inverse_variance' or a callable, got {est['weights']!r}"
-            )
-        if est["offset_model"] not in ("paper", "skew_compensated"):
-            raise ConfigError(
-                f"estimator.offset_model must be 'paper' or 'skew_compensated', got {est['offset_model']!r}"
-            )
-        check_finite("measurement.noise_mean", merged["measurement"]["noise_mean"])
-        check_nonnegative("measurement.noise_var", merged["measurement"]["noise_var"])
-        sync = merged["sync"]
-        rounds = check_int("sync.rounds", sync["rounds"], minimum=1)
-        check_int("sync.min_rounds", sync["min_rounds"], minimum=1)
-        if sync["min_rounds"] > rounds:
-            raise ConfigError(f"sync.min_rounds must be <= sync.rounds, got {sync['min_rounds']} > {rounds}")
-        spacing = check_positive("sync.spacing_s", sync["spacing_s"])
-        start = check_nonnegative("sync.start_s", sync["start_s"])
-        if start + rounds * spacing >= est["iteration_s"]:
-            raise ConfigError("sync: start_s + rounds·spacing_s must fit inside estimator.iteration_s")
-        _delay(merged["channel"]["delay"])
-        _loss(merged["channel"]["loss"])
+        _validate(merged, n)
         gen = rng.generator(seed, "scenario", "clocks")
         refs_list = [int(r) for r in refs]
         skews = _per_node("network.skew_ppm", net["skew_ppm"], n, refs_list, gen)
+        if (skews <= -1e6).any():
+            raise ConfigError("network.skew_ppm must be > -1e6 (a clock rate α = 1 + skew·1e-6 > 0)")
         offsets = _per_node("network.offset_s", net["offset_s"], n, refs_list, gen)
         scenario = cls(_freeze(merged), n, tuple(refs_list), tuple(skews.tolist()), tuple(offsets.tolist()))
-        scenario.topology(replicas=1, seed=seed)  # validate the topology now
+        scenario.topology(replicas=1, seed=0)  # the providers check the rest (P, initial, …)
         return scenario
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable for process pools: the drawn clocks are kept
+        return (Scenario.from_dict, (self.to_dict(resolved=True),))
+
+    def to_dict(self, resolved: bool = False) -> dict[str, Any]:
+        """The full spec as plain dicts; ``resolved`` writes the drawn skews and offsets in."""
+        out = _thaw(self.spec)
+        if resolved:
+            out["network"]["skew_ppm"] = list(self.skew_ppm)
+            out["network"]["offset_s"] = list(self.offset_s)
+        return out
+
+    @property
+    def description(self) -> str:
+        return str(self.spec["description"])
 
     def section(self, name: str) -> Mapping[str, Any]:
         return self.spec[name]
@@ -216,49 +386,67 @@ class Scenario:
         return beta
 
     def delay_model(self) -> DelayModel:
-        return _delay(self.spec["channel"]["delay"])
+        return _model("channel.delay", self.spec["channel"]["delay"], _DELAYS)
 
     def loss_model(self) -> LossModel:
-        return _loss(self.spec["channel"]["loss"])
+        return _model("channel.loss", self.spec["channel"]["loss"], _LOSSES)
+
+    def drift(self) -> Drift | None:
+        return _drift(self.spec["clocks"]["drift"])
+
+    def positions(self, *, replicas: int = 1, seed: int | np.random.SeedSequence = 0) -> Any:
+        """The mobility model of an rwp / random_walk topology (None otherwise)."""
+        from mobility import RandomWalk, RandomWaypoint
+
+        top = self.spec["topology"]
+        base = seed if isinstance(seed, np.random.SeedSequence) else rng.seed_sequence(seed)
+        stream = rng.child(base, "positions")
+        if top["kind"] == "rwp":
+            return RandomWaypoint(
+                self.n_nodes,
+                area_m=tuple(top["area_m"]),
+                speed_mps=tuple(top["speed_mps"]),
+                pause_s=top["pause_s"],
+                replicas=replicas,
+                seed=stream,
+            )
+        if top["kind"] == "random_walk":
+            return RandomWalk(
+                self.n_nodes,
+                area_m=tuple(top["area_m"]),
+                step_std_m=top["step_std_m"],
+                step_s=top["step_s"],
+                replicas=replicas,
+                seed=stream,
+            )
+        return None
 
     def topology(self, *, replicas: int = 1, replica: int = 0, seed: int | np.random.SeedSequence = 0) -> Any:
         """The topology provider this scenario describes."""
-        from mobility import MarkovTopology, RandomWaypoint, RangeTopology
+        from mobility import MarkovTopology, RangeTopology
         from netsim.topology import StaticTopology
 
-        top = dict(self.spec["topology"])
-        kind = top.pop("kind")
-        base = seed if isinstance(seed, np.random.SeedSequence) else rng.seed_sequence(seed)
+        top = self.spec["topology"]
+        T = self.spec["estimator"]["iteration_s"]
         try:
-            if kind == "static":
-                return StaticTopology(self.n_nodes, top.get("edges", []))
-            if kind == "markov":
-                for key in ("graphs", "transition"):
-                    if key not in top:
-                        raise ConfigError(f"{key} is required for kind = 'markov'")
+            if top["kind"] == "static":
+                return StaticTopology(self.n_nodes, top["edges"])
+            if top["kind"] == "markov":
                 return MarkovTopology(
                     self.n_nodes,
                     top["graphs"],
                     top["transition"],
-                    dwell_s=top.get("dwell_s", self.spec["estimator"]["iteration_s"]),
-                    initial=top.get("initial"),
+                    dwell_s=top["dwell_s"] or T,
+                    initial=top["initial"],
                     replicas=replicas,
                     replica=replica,
                     seed=seed,
                 )
-            model = RandomWaypoint(
-                self.n_nodes,
-                area_m=top.get("area_m", (1000.0, 1000.0)),
-                speed_mps=top.get("speed_mps", (10.0, 50.0)),
-                pause_s=top.get("pause_s", 0.1),
-                replicas=replicas,
-                seed=rng.child(base, "positions"),
-            )
             return RangeTopology(
-                model,
-                top.get("range_m", 100.0),
-                failure_p=top.get("failure_p", 0.0),
-                snapshot_s=top.get("snapshot_s", self.spec["estimator"]["iteration_s"]),
+                self.positions(replicas=replicas, seed=seed),
+                top["range_m"],
+                failure_p=top["failure_p"],
+                snapshot_s=top["snapshot_s"] or T,
                 replica=replica,
                 seed=seed,
             )
@@ -266,6 +454,97 @@ class Scenario:
             raise ConfigError(f"topology.{exc}") from None
 
 
-def as_scenario(scenario: Scenario | Mapping[str, Any], seed: int = 0) -> Scenario:
+def as_scenario(scenario: Scenario | Mapping[str, Any], seed: int | np.random.SeedSequence = 0) -> Scenario:
     """A ``Scenario`` from a scenario or a nested dict."""
     return scenario if isinstance(scenario, Scenario) else Scenario.from_dict(scenario, seed)
+
+
+# -- files, built-ins and overrides ---------------------------------------------------
+def _builtin_dir() -> Any:
+    return resources.files("netsim") / "scenarios"
+
+
+def builtin_scenarios() -> dict[str, str]:
+    """Built-in scenario names → one-line descriptions."""
+    out = {}
+    for entry in sorted(_builtin_dir().iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".toml"):
+            spec = tomllib.loads(entry.read_text(encoding="utf-8"))
+            out[entry.name[: -len(".toml")]] = str(spec.get("description", "")).split("\n")[0]
+    return out
+
+
+def _read_toml(path: Path | Any, label: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{label}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise ConfigError(f"{label}: cannot read ({exc.strerror})") from None
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: any TOML value (1e-3, true, [0, 0.1], "x", {kind = "none"}); else the text."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def set_field(spec: Mapping[str, Any], path: str, value: Any) -> dict[str, Any]:
+    """A copy of ``spec`` with the dotted ``path`` (e.g. ``channel.loss.p``) set to ``value``."""
+    out = copy.deepcopy(dict(spec))
+    parts = path.split(".")
+    if not path or any(not p for p in parts):
+        raise ConfigError(f"field path must be dotted names like channel.loss.p, got {path!r}")
+    node = out
+    for i, part in enumerate(parts[:-1]):
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        elif not isinstance(nxt, Mapping):
+            raise ConfigError(f"{'.'.join(parts[: i + 1])} is not a table, cannot set {path}")
+        else:
+            nxt = node[part] = dict(nxt)
+        node = nxt
+    node[parts[-1]] = value
+    return out
+
+
+def load_scenario(
+    source: Scenario | Mapping[str, Any] | str | Path,
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    seed: int | np.random.SeedSequence | None = None,
+) -> Scenario:
+    """A scenario from a built-in name, a TOML path, a dict or a Scenario, with dotted ``overrides``.
+
+    ``seed`` draws distribution-valued clocks (default: the scenario's ``run.seed``).
+    """
+    if isinstance(source, Scenario):
+        if not overrides and seed is None:
+            return source
+        spec: dict[str, Any] = source.to_dict()
+    elif isinstance(source, Mapping):
+        spec = dict(source)
+    elif isinstance(source, str | Path):
+        names = builtin_scenarios()
+        path = Path(source)
+        if isinstance(source, str) and source in names:
+            spec = _read_toml(_builtin_dir() / f"{source}.toml", source)
+        elif path.suffix == ".toml" or path.exists():
+            if not path.is_file():
+                raise ConfigError(f"scenario file {path} does not exist")
+            spec = _read_toml(path, str(path))
+        else:
+            raise ConfigError(f"unknown scenario {str(source)!r}{_suggest(source, names)}")
+    else:
+        raise ConfigError(f"scenario must be a name, a .toml path or a dict, got {type(source).__name__}")
+    for key, value in (overrides or {}).items():
+        spec = set_field(spec, key, value)
+    if seed is None:
+        run = spec.get("run", {})
+        seed = run.get("seed", 0) if isinstance(run, Mapping) else 0
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError(f"run.seed must be an integer >= 0, got {seed!r}")
+    return Scenario.from_dict(spec, seed)

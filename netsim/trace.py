@@ -72,7 +72,7 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
     "topology": (
         Column("run", "int64", "Monte Carlo run index"),
         Column("t", "float64", "global time of the snapshot (s)"),
-        Column("graph_id", "int64", "graph (Markov state or canonical edge-set) id"),
+        Column("graph_id", "int64", "Markov state, edge-set content id (range topologies) or 0 (static)"),
         Column("n_edges", "int64", "number of undirected edges"),
     ),
 }

@@ -6,12 +6,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from netsim.scenario import Scenario, as_scenario
 from netsim.validate import ConfigError, check_int
 
-__all__ = ["Results", "run"]
+__all__ = ["Results", "run", "run_batch", "TABLES"]
+
+TABLES = ("estimates", "measurements", "messages", "topology")
+Seed = int | np.random.SeedSequence
 
 
 @dataclass(frozen=True)
@@ -25,31 +29,59 @@ class Results:
     messages: pd.DataFrame
     topology: pd.DataFrame
 
+    def tables(self) -> dict[str, pd.DataFrame]:
+        return {name: getattr(self, name) for name in TABLES}
+
+
+def _check_seed(seed: Any) -> Seed:
+    if isinstance(seed, np.random.SeedSequence):
+        return seed
+    return check_int("seed", seed, minimum=0)
+
 
 def run(
     scenario: Scenario | Mapping[str, Any],
     *,
-    runs: int = 1,
-    seed: int = 0,
-    engine: str = "fast",
-    batch_runs: int = 100,
+    runs: int | None = None,
+    seed: Seed | None = None,
+    engine: str | None = None,
+    batch_runs: int | None = None,
 ) -> Results:
-    """Monte Carlo ``runs`` of ``scenario`` on ``engine`` ("des" | "fast").
+    """Monte Carlo ``runs`` of ``scenario`` on ``engine`` ("des" | "fast"); defaults: the scenario's ``run``.
 
     Run r's randomness comes from the streams of its batch (fast: ``batch_runs`` runs
-    advanced together; des: one run per world), so the tables for given (seed, runs)
-    never depend on how the work is spread.
+    advanced together; des: one run per world), so the tables for given (seed, runs,
+    batch_runs) never depend on how the work is spread.
     """
-    check_int("runs", runs, minimum=1)
-    check_int("seed", seed, minimum=0)
+    spec = as_scenario(scenario, 0 if seed is None else _check_seed(seed))
+    defaults = spec.section("run")
+    runs = check_int("runs", defaults["runs"] if runs is None else runs, minimum=1)
+    return run_batch(
+        spec,
+        0,
+        runs,
+        seed=defaults["seed"] if seed is None else seed,
+        engine=defaults["engine"] if engine is None else engine,
+        batch_runs=defaults["batch_runs"] if batch_runs is None else batch_runs,
+    )
+
+
+def run_batch(
+    scenario: Scenario, start: int, stop: int, *, seed: Seed, engine: str, batch_runs: int
+) -> Results:
+    """Runs ``start`` … ``stop − 1`` exactly as ``run`` would draw them (fast: ``start`` on a batch boundary)."""
+    seed = _check_seed(seed)
     check_int("batch_runs", batch_runs, minimum=1)
-    spec = as_scenario(scenario, seed)
+    check_int("start", start, minimum=0)
+    check_int("stop", stop, minimum=start + 1)
     if engine == "fast":
         from netsim.engines.fast import run_fast
 
-        return run_fast(spec, runs=runs, seed=seed, batch_runs=batch_runs)
+        if start % batch_runs:
+            raise ConfigError(f"start must be a multiple of batch_runs ({batch_runs}) for the fast engine")
+        return run_fast(scenario, start=start, stop=stop, seed=seed, batch_runs=batch_runs)
     if engine == "des":
         from netsim.engines.des import run_des
 
-        return run_des(spec, runs=runs, seed=seed)
+        return run_des(scenario, start=start, stop=stop, seed=seed)
     raise ConfigError(f"engine must be 'des' or 'fast', got {engine!r}")

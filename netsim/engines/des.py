@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,14 +22,16 @@ from protocols.sync import RelativeSync
 __all__ = ["run_des", "build_world"]
 
 
-def build_world(scenario: Scenario, run: int, seed: int, trace: Trace) -> World:
+def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     """The world of run ``run``: clocks, topology, channel and a RelativeSync per node."""
     ss = rng.seed_sequence(seed, "des", run)
     clk = scenario.section("clocks")
+    drift = scenario.drift()
     clocks = [
         Clock(
             s,
             o,
+            drift=drift,
             resolution_s=clk["resolution_s"],
             read_jitter_s=clk["read_jitter_s"],
             seed=rng.child(ss, "clock", u),
@@ -89,17 +91,18 @@ def build_world(scenario: Scenario, run: int, seed: int, trace: Trace) -> World:
     return world
 
 
-def run_des(scenario: Scenario, *, runs: int, seed: int) -> Results:
-    from netsim.engines import Results
+def run_des(scenario: Scenario, *, start: int, stop: int, seed: Any) -> Results:
+    """Runs start … stop − 1, each its own world on the streams keyed ("des", run)."""
+    from netsim.engines import TABLES, Results
 
     est = scenario.section("estimator")
-    trace = Trace()
+    trace = Trace(record=dict(scenario.section("record")))
     # every node completes `iterations` local iterations: slowest clock, latest start
     alpha_min = min(1 + np.array(scenario.skew_ppm) * 1e-6)
     until = (int(est["iterations"]) + 0.5) * float(est["iteration_s"]) / alpha_min
-    for run in range(runs):
+    for run in range(start, stop):
         build_world(scenario, run, seed, trace).run(until)
-    frames = {name: trace.to_frame(name) for name in ("estimates", "measurements", "messages", "topology")}
-    estimates = frames["estimates"]
-    estimates = estimates[estimates["k"] <= int(est["iterations"])].reset_index(drop=True)
-    return Results(scenario, "des", estimates, frames["measurements"], frames["messages"], frames["topology"])
+    frames = {name: trace.to_frame(name) for name in TABLES}
+    estimates = frames.pop("estimates")
+    frames["estimates"] = estimates[estimates["k"] <= int(est["iterations"])].reset_index(drop=True)
+    return Results(scenario, "des", **frames)

@@ -10,7 +10,7 @@ evaluated once per pair at the (common) noise variance, w_uu = 1.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +35,14 @@ def _flat_edges(topology: object, t: float, R: int, n: int) -> tuple[np.ndarray,
         shift = (np.arange(R) * n)[:, None]
         return (e[:, 0][None, :] + shift).ravel(), (e[:, 1][None, :] + shift).ravel()
     return topology.edges_flat(t)  # type: ignore[attr-defined]
+
+
+def _graph_ids(topology: object, t: float) -> np.ndarray | int:
+    """Per replica: the Markov state, the edge-set id of a range topology, or 0 (static)."""
+    for name in ("states_at", "graph_ids_at"):
+        if hasattr(topology, name):
+            return getattr(topology, name)(t)
+    return 0
 
 
 def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, trace: Trace) -> None:
@@ -83,7 +91,7 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
         lo, hi = _flat_edges(topology, k * T, R, n)
         if topo_table.enabled:
             counts = np.bincount(lo // n, minlength=R)
-            states = topology.states_at(k * T) if hasattr(topology, "states_at") else -1
+            states = _graph_ids(topology, k * T)
             topo_table.extend({"run": runs, "t": k * T, "graph_id": states, "n_edges": counts})
         src = np.concatenate([hi, lo])
         dst = np.concatenate([lo, hi])
@@ -95,14 +103,13 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
         record(k + 1)
 
 
-def run_fast(scenario: Scenario, *, runs: int, seed: int, batch_runs: int) -> Results:
-    from netsim.engines import Results
+def run_fast(scenario: Scenario, *, start: int, stop: int, seed: Any, batch_runs: int) -> Results:
+    """Runs start … stop − 1, batch b = runs [b·batch_runs, (b+1)·batch_runs) on stream ("fast", b)."""
+    from netsim.engines import TABLES, Results
 
-    trace = Trace(record={"messages": False, "measurements": False})
-    for b, start in enumerate(range(0, runs, batch_runs)):
-        batch = np.arange(start, min(start + batch_runs, runs))
-        _batch(scenario, batch, rng.seed_sequence(seed, "fast", b), trace)
-    frames = {name: trace.to_frame(name) for name in ("estimates", "measurements", "messages", "topology")}
-    return Results(
-        scenario, "fast", frames["estimates"], frames["measurements"], frames["messages"], frames["topology"]
-    )
+    record = dict(scenario.section("record"))
+    trace = Trace(record={**record, "messages": False, "measurements": False})
+    for lo in range(start, stop, batch_runs):
+        batch = np.arange(lo, min(lo + batch_runs, stop))
+        _batch(scenario, batch, rng.seed_sequence(seed, "fast", lo // batch_runs), trace)
+    return Results(scenario, "fast", *(trace.to_frame(name) for name in TABLES))

@@ -58,7 +58,7 @@ def test_link_failure_is_fresh_each_snapshot_and_query_order_free() -> None:
     seq = a.graph_sequence(20.0)
     assert len(seq) == 21 and len(set(seq.tolist())) > 15  # fresh failures: distinct graphs
     static = RangeTopology(model, 0.4)
-    assert set(static.graph_sequence(10.0).tolist()) == {0}
+    assert len(set(static.graph_sequence(10.0).tolist())) == 1  # one graph, one id
 
 
 def test_markov_transition_frequencies_and_occupation() -> None:
