@@ -69,7 +69,8 @@ def plot_moments(
         ax.set_xlabel("iteration k")
         ax.set_ylabel(f"{name} of the {quantity} error")
         ax.set_title(f"node {node}: {name} (n = {int(rows['n'].max())} runs)")
-    ax_v.set_yscale("log" if (rows["var"] > 0).all() else "linear")
+    if (rows["var"] > 0).any():
+        ax_v.set_yscale("log", nonpositive="mask")  # k = 0 has no spread: masked
     ax_m.legend(fontsize="small")
     return save(fig, path)
 

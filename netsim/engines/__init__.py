@@ -69,7 +69,7 @@ def run(
 def run_batch(
     scenario: Scenario, start: int, stop: int, *, seed: Seed, engine: str, batch_runs: int
 ) -> Results:
-    """Runs ``start`` … ``stop − 1`` exactly as ``run`` would draw them (fast: ``start`` on a batch boundary)."""
+    """Runs ``start`` … ``stop − 1`` exactly as ``run`` draws them (fast: ``start`` on a batch boundary)."""
     seed = _check_seed(seed)
     check_int("batch_runs", batch_runs, minimum=1)
     check_int("start", start, minimum=0)

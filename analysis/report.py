@@ -1,0 +1,215 @@
+"""The report of an experiment directory: statistics tables, the paper's figures, theory overlay.
+
+``write_report(out)`` reads ``out/manifest.json`` and the Parquet batches (statistics
+out of core), and writes ``out/report/report.md``, ``report.html`` and the figures:
+Fig. 3 (error mean and variance against k, with Lemma ss-var's transient and steady
+state where the scenario's graph set is known and small enough), Fig. 5 (estimate
+traces of run 0), Fig. 4 (example network snapshots) and Fig. 7 (conditional entropies
+of the observed graph sequence, when the scenario asks for the Markov-order test).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis import markov, plots, stats, theory
+from netsim.validate import ConfigError
+
+__all__ = ["write_report", "theory_for", "THEORY_MAX_UNKNOWNS"]
+
+THEORY_MAX_UNKNOWNS = 2_000_000  # N·n_b² above this the report skips the theory overlay
+QUANTITIES = ("log_skew", "offset")
+
+
+@dataclass
+class _Doc:
+    """Markdown and HTML written side by side."""
+
+    md: list[str] = field(default_factory=list)
+    html: list[str] = field(default_factory=list)
+
+    def heading(self, text: str, level: int = 2) -> None:
+        self.md.append(f"{'#' * level} {text}\n")
+        self.html.append(f"<h{level}>{html.escape(text)}</h{level}>")
+
+    def text(self, text: str) -> None:
+        self.md.append(text + "\n")
+        self.html.append(f"<p>{html.escape(text)}</p>")
+
+    def table(self, df: pd.DataFrame) -> None:
+        cols = [str(c) for c in df.columns]
+        rows = [[_fmt(v) for v in row] for row in df.itertuples(index=False)]
+        self.md.append("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
+        self.md.extend("| " + " | ".join(r) + " |" for r in rows)
+        self.md.append("")
+        self.html.append(df.to_html(index=False, float_format=lambda x: f"{x:.4g}", border=0))
+
+    def figure(self, path: Path, caption: str) -> None:
+        self.md.append(f"![{caption}]({path.name})\n")
+        self.html.append(
+            f'<figure><img src="{path.name}" width="720"><figcaption>{html.escape(caption)}</figcaption></figure>'
+        )
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float | np.floating):
+        return "—" if np.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+def theory_for(scenario: Any, quantity: str) -> tuple[theory.JumpLinearSystem, np.ndarray, np.ndarray] | None:
+    """The scenario's error MJLS, e(0) per non-reference node and θ(0)'s law; None if unknown or too big."""
+    kind = scenario.section("topology")["kind"]
+    if kind not in ("static", "markov"):
+        return None
+    system = theory.from_scenario(scenario, quantity)
+    if system.n_modes * system.n_b**2 > THEORY_MAX_UNKNOWNS:
+        return None
+    est = scenario.section("estimator")
+    truth = scenario.log_skew if quantity == "log_skew" else scenario.offset_truth()
+    e0 = float(est[f"initial_{quantity}"]) - truth[system.nodes]
+    top = scenario.section("topology")
+    p0 = np.array(top["initial"], float) if kind == "markov" and top["initial"] is not None else system.pi
+    return system, e0, p0
+
+
+def _report_nodes(scenario: Any) -> list[int]:
+    nodes = list(scenario.section("report")["nodes"])
+    if nodes:
+        return nodes
+    others = [u for u in range(scenario.n_nodes) if u not in scenario.references]
+    return others[:2]
+
+
+def _point_report(
+    doc: _Doc, out: Path, fig_dir: Path, point: int, label: dict[str, Any], engine: str
+) -> None:
+    from netsim.experiment import read_scenario
+
+    scenario = read_scenario(out, point)
+    point_dir = out / f"point-{point:03d}"
+    tag = f"p{point:03d}"
+    nodes = _report_nodes(scenario)
+    if label:
+        doc.heading("Grid point " + ", ".join(f"{k} = {v}" for k, v in label.items()), 2)
+    rec = scenario.section("record")
+    if rec["estimates"]:
+        table = stats.error_stats(point_dir, quantities=list(QUANTITIES))
+        last_k = int(table["k"].max())
+        final = table[(table["k"] == last_k) & ~table["node"].isin(scenario.references)]
+        summary = final[["quantity", "node", "n", "mean", "var", "rmse", "q5", "q95"]].copy()
+        use_theory = engine == "fast" and scenario.section("report")["theory"]
+        for q in QUANTITIES:
+            th = theory_for(scenario, q) if use_theory else None
+            steady = curve = None
+            if th is not None:
+                system, e0, p0 = th
+                steady = system.steady_state()
+                curve = system.transient(last_k, initial_mean=e0, initial_distribution=p0)
+                sel = summary["quantity"] == q
+                summary.loc[sel, "theory_var"] = summary.loc[sel, "node"].map(curve.variance.iloc[-1])
+                summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
+                if q == QUANTITIES[0]:
+                    verdict = "converges in mean square" if steady.converges else "does NOT converge"
+                    doc.text(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: the error {verdict}.")
+            for u in nodes:
+                name = fig_dir / f"fig3-{tag}-{q}-node{u}.png"
+                plots.plot_moments(table, u, q, transient=curve, steady=steady, path=name)
+                overlay = ", Monte Carlo vs theory" if th is not None else " (Monte Carlo)"
+                doc.figure(name, f"Fig. 3: {q} error of node {u}{overlay}")
+        doc.heading(f"Errors at the last iteration (k = {last_k})", 3)
+        doc.table(summary)
+        first = pd.read_parquet(
+            sorted(point_dir.glob("batch-*/estimates.parquet"))[0], filters=[("run", "==", 0)]
+        )
+        for q in QUANTITIES:
+            name = fig_dir / f"fig5-{tag}-{q}.png"
+            plots.plot_estimates(first, nodes, quantity=q, path=name)
+            doc.figure(name, f"Fig. 5: {q} estimates of nodes {nodes} in run 0")
+        time_rows = stats.error_stats(point_dir, quantities=["time"], scale=1e6)
+        if len(time_rows):
+            t_final = time_rows[time_rows["k"] == time_rows["k"].max()]
+            doc.heading("Global-time error (µs) at the last iteration", 3)
+            doc.table(t_final[["node", "n", "mean", "rmse", "q5", "q95"]])
+            skew = stats.global_skew(point_dir, "time")
+            late = skew[skew["k"] == skew["k"].max()]["global_skew"] * 1e6
+            doc.text(
+                f"Global skew (max pairwise time difference) at the last iteration: mean {late.mean():.3g} µs over {len(late)} runs."
+            )
+    _snapshots(doc, scenario, fig_dir, tag)
+    order = int(scenario.section("report")["entropy_max_order"])
+    if order and rec["topology"]:
+        topo = pd.read_parquet(
+            sorted(point_dir.glob("batch-*/topology.parquet"))[0], filters=[("run", "==", 0)]
+        )
+        seq = topo.sort_values("t")["graph_id"].to_numpy()
+        H = markov.conditional_entropies(seq, max_order=order)
+        verdict = markov.markov_order(seq, max_order=max(order - 2, 0))
+        name = fig_dir / f"fig7-{tag}.png"
+        plots.plot_entropies(H, path=name)
+        doc.heading("Is the graph switching Markovian? (appendix A)", 3)
+        doc.table(pd.DataFrame({"i": range(len(H)), "H_i (bits)": H}))
+        est = markov.transition_matrix(seq)
+        found = "no order up to the maximum tested" if verdict.order is None else f"order {verdict.order}"
+        doc.text(
+            f"{len(est.states)} distinct graphs in {len(seq)} snapshots; the curve flattens at {found}. {verdict.note}."
+        )
+        doc.figure(name, "Fig. 7: conditional entropies Ĥ_i of the graph sequence")
+
+
+def _snapshots(doc: _Doc, scenario: Any, fig_dir: Path, tag: str) -> None:
+    top = scenario.section("topology")
+    T = float(scenario.section("estimator")["iteration_s"])
+    K = int(scenario.section("estimator")["iterations"])
+    if top["kind"] in ("rwp", "random_walk"):
+        provider = scenario.topology(replicas=1, seed=0)
+        times = [0.0, T * (K // 2)]
+        shots = [(provider.model.positions(t)[0], provider.edges(t)) for t in times]
+        area = tuple(top["area_m"])
+        titles = [f"t = {t:g} s: {len(e)} edges" for t, (_, e) in zip(times, shots, strict=True)]
+    else:
+        graphs = top["graphs"] if top["kind"] == "markov" else [top["edges"]]
+        angle = 2 * np.pi * np.arange(scenario.n_nodes) / scenario.n_nodes
+        pos = np.column_stack([np.cos(angle), np.sin(angle)])
+        shots = [(pos, np.asarray(g, dtype=np.int64).reshape(-1, 2)) for g in graphs]
+        area, titles = None, [f"G{i + 1}" for i in range(len(graphs))]
+    name = fig_dir / f"fig4-{tag}.png"
+    plots.plot_snapshots(shots[:4], references=scenario.references, area_m=area, titles=titles[:4], path=name)
+    doc.figure(name, "Fig. 4: example network snapshots (references as red squares)")
+
+
+def write_report(out: str | Path) -> Path:
+    """Write ``out/report/report.md`` and ``report.html``; returns the Markdown path."""
+    out = Path(out)
+    manifest_path = out / "manifest.json"
+    if not manifest_path.is_file():
+        raise ConfigError(f"{out} has no manifest.json: not an experiment directory")
+    manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+    ident = manifest["identity"]
+    fig_dir = out / "report"
+    fig_dir.mkdir(exist_ok=True)
+    doc = _Doc()
+    description = ident["scenario"].get("description", "")
+    doc.heading("clocknet report", 1)
+    doc.text(description.split("\n")[0] if description else "(no description)")
+    doc.text(
+        f"engine {ident['engine']}, {ident['runs']} runs per point, seed {ident['seed']}, "
+        f"status {manifest.get('status', '?')}; clocknet {manifest['versions']['clocknet']}."
+    )
+    for point, label in enumerate(manifest["labels"]):
+        _point_report(doc, out, fig_dir, point, label, ident["engine"])
+    md = fig_dir / "report.md"
+    md.write_text("\n".join(doc.md) + "\n", encoding="utf-8")
+    body = "\n".join(doc.html)
+    (fig_dir / "report.html").write_text(
+        f"<!doctype html><html><head><meta charset='utf-8'><title>clocknet report</title></head><body>{body}</body></html>\n",
+        encoding="utf-8",
+    )
+    return md
