@@ -22,7 +22,7 @@ import pandas as pd
 from analysis import markov, plots, stats, theory
 from netsim.validate import ConfigError
 
-__all__ = ["write_report", "theory_for", "THEORY_MAX_UNKNOWNS"]
+__all__ = ["Report", "write_report", "theory_for", "THEORY_MAX_UNKNOWNS"]
 
 THEORY_MAX_UNKNOWNS = 2_000_000  # N·n_b² above this the report skips the theory overlay
 QUANTITIES = ("log_skew", "offset")
@@ -34,6 +34,11 @@ class _Doc:
 
     md: list[str] = field(default_factory=list)
     html: list[str] = field(default_factory=list)
+    summary: list[str] = field(default_factory=list)  # the headline lines, for the terminal
+
+    def headline(self, text: str) -> None:
+        self.summary.append(text)
+        self.text(text)
 
     def heading(self, text: str, level: int = 2) -> None:
         self.md.append(f"{'#' * level} {text}\n")
@@ -54,7 +59,8 @@ class _Doc:
     def figure(self, path: Path, caption: str) -> None:
         self.md.append(f"![{caption}]({path.name})\n")
         self.html.append(
-            f'<figure><img src="{path.name}" width="720"><figcaption>{html.escape(caption)}</figcaption></figure>'
+            f'<figure><img src="{path.name}" width="720">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
         )
 
 
@@ -118,7 +124,7 @@ def _point_report(
                 summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
                 if q == QUANTITIES[0]:
                     verdict = "converges in mean square" if steady.converges else "does NOT converge"
-                    doc.text(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: the error {verdict}.")
+                    doc.headline(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: the error {verdict}.")
             for u in nodes:
                 name = fig_dir / f"fig3-{tag}-{q}-node{u}.png"
                 plots.plot_moments(table, u, q, transient=curve, steady=steady, path=name)
@@ -126,6 +132,7 @@ def _point_report(
                 doc.figure(name, f"Fig. 3: {q} error of node {u}{overlay}")
         doc.heading(f"Errors at the last iteration (k = {last_k})", 3)
         doc.table(summary)
+        doc.summary.append(f"errors at k = {last_k}:\n" + summary.to_string(index=False, float_format="%.4g"))
         first = pd.read_parquet(
             sorted(point_dir.glob("batch-*/estimates.parquet"))[0], filters=[("run", "==", 0)]
         )
@@ -138,10 +145,15 @@ def _point_report(
             t_final = time_rows[time_rows["k"] == time_rows["k"].max()]
             doc.heading("Global-time error (µs) at the last iteration", 3)
             doc.table(t_final[["node", "n", "mean", "rmse", "q5", "q95"]])
+            worst = t_final["rmse"].max()
+            doc.summary.append(
+                f"global-time error at the last iteration: RMSE ≤ {worst:.3g} µs over all nodes"
+            )
             skew = stats.global_skew(point_dir, "time")
             late = skew[skew["k"] == skew["k"].max()]["global_skew"] * 1e6
             doc.text(
-                f"Global skew (max pairwise time difference) at the last iteration: mean {late.mean():.3g} µs over {len(late)} runs."
+                "Global skew (max pairwise time difference) at the last iteration: "
+                f"mean {late.mean():.3g} µs over {len(late)} runs."
             )
     _snapshots(doc, scenario, fig_dir, tag)
     order = int(scenario.section("report")["entropy_max_order"])
@@ -151,15 +163,16 @@ def _point_report(
         )
         seq = topo.sort_values("t")["graph_id"].to_numpy()
         H = markov.conditional_entropies(seq, max_order=order)
-        verdict = markov.markov_order(seq, max_order=max(order - 2, 0))
+        shape = markov.markov_order(seq, max_order=max(order - 2, 0))
         name = fig_dir / f"fig7-{tag}.png"
         plots.plot_entropies(H, path=name)
         doc.heading("Is the graph switching Markovian? (appendix A)", 3)
         doc.table(pd.DataFrame({"i": range(len(H)), "H_i (bits)": H}))
         est = markov.transition_matrix(seq)
-        found = "no order up to the maximum tested" if verdict.order is None else f"order {verdict.order}"
-        doc.text(
-            f"{len(est.states)} distinct graphs in {len(seq)} snapshots; the curve flattens at {found}. {verdict.note}."
+        found = "no order up to the maximum tested" if shape.order is None else f"order {shape.order}"
+        doc.headline(
+            f"{len(est.states)} distinct graphs in {len(seq)} snapshots; conditional entropies "
+            f"Ĥ_0…Ĥ_{order} = {np.round(H, 3).tolist()} bits flatten at {found}. {shape.note}."
         )
         doc.figure(name, "Fig. 7: conditional entropies Ĥ_i of the graph sequence")
 
@@ -185,8 +198,16 @@ def _snapshots(doc: _Doc, scenario: Any, fig_dir: Path, tag: str) -> None:
     doc.figure(name, "Fig. 4: example network snapshots (references as red squares)")
 
 
-def write_report(out: str | Path) -> Path:
-    """Write ``out/report/report.md`` and ``report.html``; returns the Markdown path."""
+@dataclass(frozen=True)
+class Report:
+    """Where the report went and its headline lines."""
+
+    path: Path
+    summary: str
+
+
+def write_report(out: str | Path) -> Report:
+    """Write ``out/report/report.md``, ``report.html`` and the figures."""
     out = Path(out)
     manifest_path = out / "manifest.json"
     if not manifest_path.is_file():
@@ -209,7 +230,8 @@ def write_report(out: str | Path) -> Path:
     md.write_text("\n".join(doc.md) + "\n", encoding="utf-8")
     body = "\n".join(doc.html)
     (fig_dir / "report.html").write_text(
-        f"<!doctype html><html><head><meta charset='utf-8'><title>clocknet report</title></head><body>{body}</body></html>\n",
+        "<!doctype html><html><head><meta charset='utf-8'><title>clocknet report</title></head>"
+        f"<body>{body}</body></html>\n",
         encoding="utf-8",
     )
-    return md
+    return Report(md, "\n".join(doc.summary))

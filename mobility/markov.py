@@ -100,7 +100,12 @@ class MarkovTopology:
         if initial is None:
             self.initial = self.pi
         else:
-            self.initial = np.array(initial, dtype=float)
+            try:
+                self.initial = np.array(initial, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(
+                    f"initial must be a probability vector of length {N}, got {initial!r}"
+                ) from None
             if self.initial.shape != (N,) or (self.initial < 0).any() or abs(self.initial.sum() - 1) > _TOL:
                 raise ConfigError(f"initial must be a probability vector of length {N}, got {initial!r}")
         self._check_theorem()

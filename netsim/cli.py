@@ -1,11 +1,20 @@
-"""The ``clocknet`` command. Exit status: 0 success, 2 bad input, 1 internal failure."""
+"""The ``clocknet`` command. Exit status: 0 success, 2 bad input, 1 internal failure, 130 Ctrl-C.
+
+clocknet scenarios                      built-in scenarios, one line each
+clocknet run SCENARIO [options]         Monte Carlo runs into --out, then the report
+clocknet report DIR                     statistics, figures and theory for a results directory
+clocknet theory SCENARIO [--set k=v]    ρ(𝒟_b), steady-state mean and variance per node
+clocknet demo [options]                 beacons on a random geometric graph
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from collections.abc import Sequence
-from typing import NoReturn
+from pathlib import Path
+from typing import Any, NoReturn
 
 from netsim.validate import ConfigError
 
@@ -17,9 +26,52 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _overrides(pairs: Sequence[str]) -> dict[str, Any]:
+    from netsim.scenario import parse_value
+
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set/--sweep expects key=value, got {pair!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="clocknet", description="Clock synchronization experiments in mobile networks.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+
+    run = sub.add_parser("run", help="Monte Carlo runs of a scenario, then the report")
+    run.add_argument("scenario", help="a built-in name (see `clocknet scenarios`) or a .toml file")
+    run.add_argument("--runs", type=int, help="Monte Carlo runs per grid point (default: the scenario's)")
+    run.add_argument("--seed", type=int, help="experiment seed (default: the scenario's)")
+    run.add_argument("--engine", choices=["des", "fast"], help="packet level or measurement level")
+    run.add_argument("--executor", choices=["serial", "process", "dask"], default="serial")
+    run.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    run.add_argument("--address", help="Dask scheduler address tcp://host:port (default: a LocalCluster)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a field")
+    run.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="KEY=[V1, V2]",
+        help="a grid axis, e.g. channel.loss.p=[0, 0.1]",
+    )
+    run.add_argument("--out", help="results directory (default: results/<scenario>)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--no-report", action="store_true", help="skip the report")
+
+    report = sub.add_parser("report", help="statistics, figures and theory for a results directory")
+    report.add_argument("directory")
+
+    th = sub.add_parser("theory", help="Lemma ss-var's prediction for a scenario with a known graph set")
+    th.add_argument("scenario")
+    th.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a field")
+    th.add_argument("--method", choices=["auto", "dense", "matrix_free"], default="auto")
+
     demo = sub.add_parser("demo", help="beacons on a random geometric graph of drifting clocks")
     demo.add_argument("--nodes", type=int, default=20, help="number of nodes (default 20)")
     demo.add_argument("--duration-s", type=float, default=60.0, help="simulated seconds (default 60)")
@@ -30,6 +82,73 @@ def _parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", help="directory to write the trace tables to (Parquet)")
     return parser
+
+
+def _scenarios(args: argparse.Namespace) -> None:
+    from netsim.scenario import builtin_scenarios
+
+    names = builtin_scenarios()
+    width = max(map(len, names))
+    for name, description in names.items():
+        print(f"{name:<{width}}  {description}")
+
+
+def _run(args: argparse.Namespace) -> None:
+    from netsim.experiment import Experiment
+
+    grid = _overrides(args.sweep)
+    for key, values in grid.items():
+        if not isinstance(values, list):
+            raise ConfigError(f"--sweep {key} needs a list of values like [0, 0.1], got {values!r}")
+    from netsim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, overrides=_overrides(args.set), seed=args.seed)
+    exp = Experiment(scenario, runs=args.runs, seed=args.seed, engine=args.engine, grid=grid)
+    name = Path(args.scenario).stem
+    out = Path(args.out) if args.out else Path("results") / name
+    print(f"{name}: {exp.runs} runs × {len(exp.points)} point(s) on the {exp.engine} engine → {out}")
+    exp.run(out, executor=args.executor, workers=args.workers, address=args.address, quiet=args.quiet)
+    if not args.no_report:
+        from analysis.report import write_report
+
+        report = write_report(out)
+        print(report.summary)
+        print(f"report: {report.path}")
+
+
+def _report(args: argparse.Namespace) -> None:
+    from analysis.report import write_report
+
+    report = write_report(args.directory)
+    print(report.summary)
+    print(f"report: {report.path}")
+
+
+def _theory(args: argparse.Namespace) -> None:
+    import pandas as pd
+
+    from analysis import theory
+    from netsim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, overrides=_overrides(args.set))
+    system = theory.from_scenario(scenario)
+    top = scenario.section("topology")
+    graphs = top["graphs"] if top["kind"] == "markov" else [top["edges"]]
+    cond = theory.conditions(graphs, system.P, scenario.references, scenario.n_nodes)
+    steady = system.steady_state(args.method)
+    print(f"modes N = {system.n_modes}, non-reference nodes n_b = {system.n_b}, solver {steady.method}")
+    print(
+        f"ergodic chain: {cond.ergodic}; p_ii > 0: {cond.positive_diagonal}; "
+        f"union graph reaches every node: {cond.union_connected}"
+    )
+    print(f"rho(D_b) = {steady.rho:.12g}")
+    print(pd.DataFrame({"mean": steady.mean, "variance": steady.variance, "std": steady.std}).to_string())
+    if steady.converges:
+        print("verdict: the estimation error converges in mean square (Lemma ss-var)")
+    else:
+        print(
+            f"verdict: NO mean-square convergence; nodes cut off from every reference: {list(steady.cut_off)}"
+        )
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -43,14 +162,28 @@ def _demo(args: argparse.Namespace) -> None:
             print(f"wrote {path}")
 
 
+COMMANDS = {"scenarios": _scenarios, "run": _run, "report": _report, "theory": _theory, "demo": _demo}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    from netsim.experiment import Interrupted
+
     try:
-        if args.command == "demo":
-            _demo(args)
+        COMMANDS[args.command](args)
     except ConfigError as exc:
         print(f"clocknet: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"clocknet: {exc}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("clocknet: interrupted", file=sys.stderr)
+        return 130
+    except Exception:  # an internal failure: say so, keep the details for the bug report
+        print("clocknet: internal error (please report it with the lines below)", file=sys.stderr)
+        traceback.print_exc()
+        return 1
     return 0
 
 

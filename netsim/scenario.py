@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import inspect
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -121,7 +122,7 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
         body = _table(section, body)
         if section == "topology":
             kind = body.get("kind", "static")
-            if kind not in TOPOLOGY_DEFAULTS:
+            if not isinstance(kind, str) or kind not in TOPOLOGY_DEFAULTS:
                 raise ConfigError(f"topology.kind must be one of {sorted(TOPOLOGY_DEFAULTS)}, got {kind!r}")
             allowed = {"kind", *TOPOLOGY_DEFAULTS[kind], *_REQUIRED.get(kind, ())}
             _keys("topology", body, allowed)
@@ -180,17 +181,30 @@ def _pair(field: str, value: Any, check: Any = check_positive) -> tuple[float, f
     return check(f"{field}[0]", value[0]), check(f"{field}[1]", value[1])
 
 
+def _construct(field: str, cls: type, params: Mapping[str, Any], label: str) -> Any:
+    """``cls(**params)`` with unknown and missing keys reported by name, errors prefixed by ``field``."""
+    sig = inspect.signature(cls)
+    names = [p for p in sig.parameters if p != "self"]
+    for key in params:
+        if key not in names:
+            raise ConfigError(f"unknown key {field}.{key}{_suggest(key, names)}")
+    for name, p in sig.parameters.items():
+        if p.default is inspect.Parameter.empty and name not in params:
+            raise ConfigError(f"{field}.{name} is required{label}")
+    try:
+        return cls(**params)
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith(field) else f"{field}.{msg}") from None
+
+
 def _model(field: str, spec: Any, kinds: Mapping[str, type]) -> Any:
     spec = _table(field, spec)
-    if spec.get("kind") not in kinds:
-        raise ConfigError(f"{field}.kind must be one of {sorted(kinds)}, got {spec.get('kind')!r}")
+    kind = spec.get("kind")
+    if not isinstance(kind, str) or kind not in kinds:
+        raise ConfigError(f"{field}.kind must be one of {sorted(kinds)}, got {kind!r}")
     params = {k: v for k, v in spec.items() if k != "kind"}
-    try:
-        return kinds[spec["kind"]](**params)
-    except TypeError as exc:
-        raise ConfigError(f"{field}: {exc}") from None
-    except ConfigError as exc:
-        raise ConfigError(f"{field}.{exc}") from None
+    return _construct(field, kinds[kind], params, f" for kind = {kind!r}")
 
 
 _DELAYS = {
@@ -206,18 +220,10 @@ _LOSSES = {"none": NoLoss, "bernoulli": BernoulliLoss, "gilbert_elliott": Gilber
 def _drift(spec: Any) -> Drift | None:
     if spec == "none" or spec is None:
         return None
-    body = _table("clocks.drift", spec)
-    _keys("clocks.drift", body, {"step_std_ppm", "change_interval_s", "bounds_ppm"})
-    try:
-        kwargs = dict(body)
-        if "bounds_ppm" in kwargs:
-            kwargs["bounds_ppm"] = _pair("clocks.drift.bounds_ppm", kwargs["bounds_ppm"], check_finite)
-        return Drift(**kwargs)
-    except TypeError as exc:
-        raise ConfigError(f"clocks.drift: {exc}") from None
-    except ConfigError as exc:
-        msg = str(exc)
-        raise ConfigError(msg if msg.startswith("clocks.") else f"clocks.{msg}") from None
+    body = dict(_table("clocks.drift", spec))
+    if "bounds_ppm" in body:
+        body["bounds_ppm"] = _pair("clocks.drift.bounds_ppm", body["bounds_ppm"], check_finite)
+    return _construct("clocks.drift", Drift, body, "")
 
 
 def _bool(field: str, value: Any) -> bool:
@@ -258,7 +264,10 @@ def _validate(m: dict[str, Any], n: int) -> None:
     spacing = check_positive("sync.spacing_s", sync["spacing_s"])
     start = check_nonnegative("sync.start_s", sync["start_s"])
     if start + rounds * spacing >= est["iteration_s"]:
-        raise ConfigError("sync: start_s + rounds·spacing_s must fit inside estimator.iteration_s")
+        raise ConfigError(
+            f"sync: start_s + rounds·spacing_s = {start + rounds * spacing:g} s must be < "
+            f"estimator.iteration_s = {est['iteration_s']:g} s"
+        )
     ch = _table("channel", m["channel"])
     _keys("channel", ch, {"delay", "loss"})
     _model("channel.delay", ch["delay"], _DELAYS)
