@@ -78,11 +78,7 @@ def theory_for(scenario: Any, quantity: str) -> tuple[theory.JumpLinearSystem, n
     system = theory.from_scenario(scenario, quantity)
     if system.n_modes * system.n_b**2 > THEORY_MAX_UNKNOWNS:
         return None
-    est = scenario.section("estimator")
-    truth = scenario.log_skew if quantity == "log_skew" else scenario.offset_truth()
-    e0 = float(est[f"initial_{quantity}"]) - truth[system.nodes]
-    top = scenario.section("topology")
-    p0 = np.array(top["initial"], float) if kind == "markov" and top["initial"] is not None else system.pi
+    e0, p0 = theory.initial_conditions(scenario, quantity)
     return system, e0, p0
 
 

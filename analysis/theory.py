@@ -45,6 +45,7 @@ __all__ = [
     "Transient",
     "build",
     "from_scenario",
+    "initial_conditions",
     "conditions",
     "cut_off_nodes",
     "spectral_radius",
@@ -330,6 +331,25 @@ def from_scenario(scenario: Any, quantity: str = "log_skew") -> JumpLinearSystem
             f"topology.kind = {top['kind']!r}: the theory needs a known graph set (static or markov)"
         )
     return build(graphs, P, s.references, s.n_nodes, meas["noise_var"], meas["noise_mean"], est["weights"])
+
+
+def initial_conditions(scenario: Any, quantity: str = "log_skew") -> tuple[np.ndarray, np.ndarray]:
+    """The fast engine's e(0) over V_b (initial estimate − truth) and θ(0)'s law, for ``transient``."""
+    from netsim.scenario import as_scenario
+
+    s = as_scenario(scenario)
+    if quantity not in ("log_skew", "offset"):
+        raise ConfigError(f"quantity must be 'log_skew' or 'offset', got {quantity!r}")
+    nodes = np.setdiff1d(np.arange(s.n_nodes), s.references)
+    truth = s.log_skew if quantity == "log_skew" else s.offset_truth()
+    e0 = float(s.section("estimator")[f"initial_{quantity}"]) - truth[nodes]
+    top = s.section("topology")
+    if top["kind"] == "markov":
+        P = check_transition(top["transition"])
+        p0 = stationary_distribution(P) if top["initial"] is None else np.array(top["initial"], float)
+    else:
+        p0 = np.ones(1)
+    return e0, p0
 
 
 # -- spectral radius -------------------------------------------------------------

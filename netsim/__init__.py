@@ -49,6 +49,6 @@ __all__ = [
 
 # composition layer (imports protocols/mobility lazily): the one call users need
 from netsim.engines import Results, run  # noqa: E402
-from netsim.scenario import Scenario  # noqa: E402
+from netsim.scenario import Scenario, builtin_scenarios, load_scenario  # noqa: E402
 
-__all__ += ["Results", "Scenario", "run"]
+__all__ += ["Results", "Scenario", "builtin_scenarios", "load_scenario", "run"]
