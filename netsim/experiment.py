@@ -256,7 +256,7 @@ class Experiment:
         todo = self.pending(out)
         t0 = time.perf_counter()
         done_runs = sum(t.stop - t.start for t in self.tasks) - sum(t.stop - t.start for t in todo)
-        bar = _progress(sum(t.stop - t.start for t in self.tasks), done_runs, quiet, self.scenario)
+        bar = _progress(sum(t.stop - t.start for t in self.tasks), done_runs, quiet)
         walls: list[float] = []
         try:
             for task, wall in self._dispatch(todo, out, executor, workers, address):
@@ -344,18 +344,19 @@ def _dask(
             client = Client(address, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"address: cannot reach the Dask scheduler at {address} ({exc})") from None
+    futures: list[Any] = []
     try:
         futures = [client.submit(_execute, *a, pure=False) for a in args]
         for f in as_completed(futures):
             yield f.result()
-    finally:
-        client.cancel(futures) if "futures" in locals() else None
+    finally:  # Ctrl-C or an error: cancel what is left, close what we opened
+        client.cancel(futures)
         client.close()
         if cluster is not None:
             cluster.close()
 
 
-def _progress(total: int, initial: int, quiet: bool, scenario: Scenario) -> Any:
+def _progress(total: int, initial: int, quiet: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(
