@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 Source: TypeAlias = pd.DataFrame | str | Path
-MAX_ROWS = 4_000_000
+MAX_ROWS = 2_000_000
 _COLUMNS = ["run", "node", "quantity", "k", "t", "estimate", "truth", "error"]
 
 
