@@ -181,8 +181,8 @@ class Experiment:
     # -- identity, for resuming --------------------------------------------------
     def identity(self) -> dict[str, Any]:
         """What fixes the tables: a directory holds one experiment."""
-        return json.loads(
-            json.dumps(
+        try:
+            text = json.dumps(
                 {
                     "scenario": self.scenario.to_dict(resolved=True),
                     "grid": self.grid,
@@ -193,7 +193,12 @@ class Experiment:
                     "task_runs": self.task_runs,
                 }
             )
-        )
+        except TypeError:
+            raise ConfigError(
+                "estimator.weights: a callable cannot be stored in a results directory; "
+                "use 'unit' or 'inverse_variance' (or netsim.run for custom rules)"
+            ) from None
+        return json.loads(text)
 
     def point_seed(self, point: int) -> np.random.SeedSequence:
         return rng.seed_sequence(self.seed, "point", point)

@@ -543,7 +543,9 @@ def load_scenario(
             spec = _read_toml(_builtin_dir() / f"{source}.toml", source)
         elif path.suffix == ".toml" or path.exists():
             if not path.is_file():
-                raise ConfigError(f"scenario file {path} does not exist")
+                raise ConfigError(
+                    f"scenario file {path} {'is not a file' if path.exists() else 'does not exist'}"
+                )
             spec = _read_toml(path, str(path))
         else:
             raise ConfigError(f"unknown scenario {str(source)!r}{_suggest(source, names)}")

@@ -33,3 +33,35 @@ def test_bad_input_exits_2_with_one_line(argv: list[str], text: str) -> None:
     assert text in proc.stderr
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", ["scenarios", "run", "report", "theory", "demo"])
+def test_help_everywhere(command: str, capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main([command, "--help"])
+    assert info.value.code == 0
+    assert "usage: clocknet" in capsys.readouterr().out
+
+
+def test_theory_command_prints_the_lemma(capsys) -> None:
+    assert main(["theory", "paper-4node"]) == 0
+    out = capsys.readouterr().out
+    assert "rho(D_b) = 0.8915182266" in out and "converges in mean square" in out
+
+
+def test_theory_reports_cut_off_nodes(capsys) -> None:
+    from mobility import TheoremWarning
+
+    edges = "topology.graphs=[[[0, 1]], [[2, 3]], [[0, 1]]]"
+    with pytest.warns(TheoremWarning, match="union graph is disconnected"):
+        assert main(["theory", "paper-4node", "--set", edges]) == 0
+    out = capsys.readouterr().out
+    assert "rho(D_b) = 1\n" in out and "cut off from every reference: [2, 3]" in out
+
+
+def test_internal_failure_exits_1(monkeypatch, capsys) -> None:
+    import netsim.cli as cli
+
+    monkeypatch.setitem(cli.COMMANDS, "scenarios", lambda args: 1 / 0)
+    assert main(["scenarios"]) == 1
+    assert "internal error" in capsys.readouterr().err
