@@ -6,7 +6,7 @@ Top-level ``description`` (text) and these tables (units in the key names):
 
 * ``run``: runs, seed, engine (fast | des), batch_runs — defaults for ``clocknet run``.
 * ``network``: nodes, references (ids; ≥ 1), skew_ppm and offset_s (a number, a list per
-  node, or ``{uniform = [lo, hi]}``; references get 0 under ``uniform``).
+  node, ``{uniform = [lo, hi]}`` or ``{normal = [mean, std]}``; references get 0 when drawn).
 * ``topology``: kind = static (edges) | markov (graphs, transition, dwell_s, initial) |
   rwp (area_m, speed_mps, pause_s, range_m, failure_p, snapshot_s) | random_walk
   (area_m, step_std_m, step_s, range_m, failure_p, snapshot_s).
@@ -141,16 +141,21 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.random.Generator) -> np.ndarray:
+    """A number, a list per node, {uniform = [lo, hi]} or {normal = [mean, std]} (references get 0)."""
     if isinstance(value, Mapping):
-        if set(value) != {"uniform"}:
-            raise ConfigError(f"{field} must be a number, a list per node or {{uniform = [lo, hi]}}")
-        lohi = value["uniform"]
-        if not isinstance(lohi, list | tuple) or len(lohi) != 2:
-            raise ConfigError(f"{field}.uniform must be [lo, hi]")
-        lo, hi = (check_finite(f"{field}.uniform[{i}]", x) for i, x in enumerate(lohi))
-        if lo > hi:
-            raise ConfigError(f"{field}.uniform must have lo <= hi, got {[lo, hi]}")
-        out = gen.uniform(lo, hi, n)
+        if len(value) != 1 or next(iter(value)) not in ("uniform", "normal"):
+            raise ConfigError(
+                f"{field} must be a number, a list per node, {{uniform = [lo, hi]}} or {{normal = [mean, std]}}"
+            )
+        dist, params = next(iter(value.items()))
+        if not isinstance(params, list | tuple) or len(params) != 2:
+            raise ConfigError(f"{field}.{dist} must be a pair of numbers")
+        a, b = (check_finite(f"{field}.{dist}[{i}]", x) for i, x in enumerate(params))
+        if dist == "uniform" and a > b:
+            raise ConfigError(f"{field}.uniform must have lo <= hi, got {[a, b]}")
+        if dist == "normal" and b < 0:
+            raise ConfigError(f"{field}.normal must have std >= 0, got {b}")
+        out = gen.uniform(a, b, n) if dist == "uniform" else gen.normal(a, b, n)
         out[references] = 0.0
         return out
     if isinstance(value, list | tuple):

@@ -27,11 +27,12 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     ss = rng.seed_sequence(seed, "des", run)
     clk = scenario.section("clocks")
     drift = scenario.drift()
+    refs = set(scenario.references)
     clocks = [
         Clock(
             s,
             o,
-            drift=drift,
+            drift=None if u in refs else drift,  # references keep disciplined clocks: they define x_r
             resolution_s=clk["resolution_s"],
             read_jitter_s=clk["read_jitter_s"],
             seed=rng.child(ss, "clock", u),
@@ -47,18 +48,28 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     compensated = est["offset_model"] == "skew_compensated"
     estimates, measurements = trace["estimates"], trace["measurements"]
 
+    def truth(u: int, t: float) -> tuple[float, float]:
+        """(log α_u, β_u or β_u/α_u) of the clock's local affine model at t (constant without drift)."""
+        if drift is None or u in refs:
+            return float(xs[u]), float(xo[u])
+        alpha = clocks[u].skew_at(t)
+        beta = clocks[u].local(t) - alpha * t
+        return math.log(alpha), beta / alpha if compensated else beta
+
     def on_update(u: int, k: int, tau: float, x_s: float, x_o: float) -> None:
         t = world.now
-        estimates.append(run, u, "log_skew", k, t, x_s, xs[u], x_s - xs[u])
-        estimates.append(run, u, "offset", k, t, x_o, xo[u], x_o - xo[u])
+        s_u, o_u = truth(u, t)
+        estimates.append(run, u, "log_skew", k, t, x_s, s_u, x_s - s_u)
+        estimates.append(run, u, "offset", k, t, x_o, o_u, x_o - o_u)
         alpha = math.exp(x_s)
         t_hat = tau / alpha - x_o if compensated else (tau - x_o) / alpha
         estimates.append(run, u, "time", k, t, t_hat, t, t_hat - t)
 
     def on_measurement(u: int, v: int, zeta_s: float, zeta_o: float, rounds: int) -> None:
         t = world.now
-        measurements.append(run, t, u, v, "log_skew", zeta_s, xs[u] - xs[v], rounds)
-        measurements.append(run, t, u, v, "offset", zeta_o, xo[u] - xo[v], rounds)
+        (s_u, o_u), (s_v, o_v) = truth(u, t), truth(v, t)
+        measurements.append(run, t, u, v, "log_skew", zeta_s, s_u - s_v, rounds)
+        measurements.append(run, t, u, v, "offset", zeta_o, o_u - o_v, rounds)
 
     def observe():  # the observer's view of the topology, once per iteration interval
         table, step = trace["topology"], float(est["iteration_s"])
@@ -70,7 +81,6 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
 
     if trace["topology"].enabled:
         world.env.process(observe())
-    refs = set(scenario.references)
     for u, node in enumerate(world.nodes):
         node.attach(
             RelativeSync(

@@ -203,3 +203,23 @@ def test_scenario_is_immutable() -> None:
     with pytest.raises(TypeError):
         s.spec["estimator"]["iterations"] = 5  # type: ignore[index]
     assert s.spec["topology"]["graphs"][2] == ((2, 3), (0, 3))
+
+
+def test_des_truth_follows_drift_and_matches_the_time_rows() -> None:
+    """Under drift the truth columns are the clock's local affine model (log α(t), β(t) = τ(t) − α(t)t):
+    the global-time error derived from them (analysis.stats.time_error) equals the engine's own time rows."""
+    from analysis.stats import time_error
+
+    spec = {
+        "network": {"nodes": 3, "references": [0], "skew_ppm": [0, 30, -20], "offset_s": [0, 0.01, 0.02]},
+        "topology": {"kind": "static", "edges": [[0, 1], [1, 2]]},
+        "estimator": {"iterations": 12},
+        "clocks": {"drift": {"step_std_ppm": 2.0, "change_interval_s": 3.0}},
+    }
+    e = run(spec, engine="des", seed=4).estimates
+    skew = e[e.quantity == "log_skew"]
+    assert skew[skew.node == 1]["truth"].nunique() > 3  # drifting
+    assert skew[skew.node == 0]["truth"].nunique() == 1  # the reference's clock is disciplined
+    derived = time_error(e[e.quantity != "time"]).set_index(["run", "node", "k"])["error"]
+    own = e[e.quantity == "time"].set_index(["run", "node", "k"])["error"]
+    np.testing.assert_allclose(derived.sort_index(), own.sort_index(), rtol=0, atol=1e-9)

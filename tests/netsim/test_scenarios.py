@@ -42,8 +42,13 @@ CASES = [
         "network.skew_ppm.uniform must have lo <= hi, got [5.0, 1.0]",
     ),
     (
-        with_("network.offset_s", {"normal": [0, 1]}),
-        "network.offset_s must be a number, a list per node or {uniform = [lo, hi]}",
+        with_("network.offset_s", {"lognormal": [0, 1]}),
+        "network.offset_s must be a number, a list per node, {uniform = [lo, hi]} or {normal = [mean, std]}",
+    ),
+    (with_("network.offset_s", {"normal": [0, -1]}), "network.offset_s.normal must have std >= 0, got -1.0"),
+    (
+        with_("network.skew_ppm", {"normal": [0, 10, 3]}),
+        "network.skew_ppm.normal must be a pair of numbers",
     ),
     (with_("network.skew_ppm", -2e6), "network.skew_ppm must be > -1e6 (a clock rate α = 1 + skew·1e-6 > 0)"),
     (
