@@ -145,7 +145,8 @@ def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.ran
     if isinstance(value, Mapping):
         if len(value) != 1 or next(iter(value)) not in ("uniform", "normal"):
             raise ConfigError(
-                f"{field} must be a number, a list per node, {{uniform = [lo, hi]}} or {{normal = [mean, std]}}"
+                f"{field} must be a number, a list per node, "
+                "{uniform = [lo, hi]} or {normal = [mean, std]}"
             )
         dist, params = next(iter(value.items()))
         if not isinstance(params, list | tuple) or len(params) != 2:
