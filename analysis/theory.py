@@ -23,6 +23,7 @@ Q_j ← Σ_i p_ij (J_i Q_i J_iᵀ + π_i(k) B_i Γ B_iᵀ + J_i q_i γᵀ B_iᵀ
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,7 +32,7 @@ import numpy as np
 import pandas as pd
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.sparse.linalg import LinearOperator, eigs, gmres
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, gmres
 
 from mobility.markov import check_transition, stationary_distribution
 from netsim.topology import canonical_edges
@@ -373,9 +374,30 @@ def spectral_radius(system: JumpLinearSystem, method: str = "auto") -> float:
     size = system.n_modes * system.n_b**2
     if size <= 2:
         return float(np.abs(np.linalg.eigvals(system.D())).max())
-    v0 = np.ones(size)
-    vals = eigs(_operator(system), k=1, which="LM", v0=v0, tol=1e-12, return_eigenvectors=False)
-    return float(np.abs(vals).max())
+    try:
+        vals = eigs(
+            _operator(system), k=1, which="LM", v0=np.ones(size), tol=1e-12, return_eigenvectors=False
+        )
+        return float(np.abs(vals).max())
+    except ArpackNoConvergence:
+        return _power_radius(system)
+
+
+def _power_radius(system: JumpLinearSystem, iterations: int = 20_000, tol: float = 1e-12) -> float:
+    """ρ(𝒟_b) by power iteration from Q_i = I: 𝒟_b maps the PSD cone into itself (Perron–Frobenius)."""
+    Q = np.broadcast_to(np.eye(system.n_b), (system.n_modes, system.n_b, system.n_b)).copy()
+    rho = 0.0
+    for _ in range(iterations):
+        nxt = system.apply_D(Q)
+        norm = float(np.abs(nxt).sum())
+        if norm == 0:
+            return 0.0
+        new = norm / float(np.abs(Q).sum())
+        Q = nxt / norm
+        if abs(new - rho) <= tol * new:
+            return new
+        rho = new
+    return rho
 
 
 def _method(system: JumpLinearSystem, method: str) -> str:
@@ -430,6 +452,10 @@ def _solve(
             raise RuntimeError("GMRES broke down on the steady-state equation")
     x = x.reshape(rhs.shape)
     res = float(np.linalg.norm((x - apply(x)).ravel() - b) / scale)
+    if res > 1e-8:
+        warnings.warn(
+            f"steady state solved only to a relative residual of {res:.1e}", RuntimeWarning, stacklevel=3
+        )
     return x, res
 
 

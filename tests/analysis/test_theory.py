@@ -184,3 +184,11 @@ def test_fast_engine_follows_the_transient() -> None:
         se_var = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / runs)
         assert abs(x.mean() - tr.mean.loc[k, u]) <= 4 * x.std() / np.sqrt(runs) + 1e-12, (k, u)
         assert abs(x.var() - tr.variance.loc[k, u]) <= 4 * se_var + 1e-12, (k, u)
+
+
+def test_power_iteration_radius_matches_arpack() -> None:
+    """The ARPACK fallback: power iteration on the PSD cone gives the same ρ(𝒟_b)."""
+    system = theory.build(GRAPHS, P, [0], 4, VAR)
+    dense = theory.spectral_radius(system, "dense")
+    assert theory._power_radius(system) == pytest.approx(dense, rel=1e-9)
+    assert theory.spectral_radius(system, "matrix_free") == pytest.approx(dense, rel=1e-10)
