@@ -128,7 +128,14 @@ def _point_report(
                 doc.figure(name, f"Fig. 3: {q} error of node {u}{overlay}")
         doc.heading(f"Errors at the last iteration (k = {last_k})", 3)
         doc.table(summary)
-        doc.summary.append(f"errors at k = {last_k}:\n" + summary.to_string(index=False, float_format="%.4g"))
+        shown = summary[summary["node"].isin(nodes)] if summary["node"].nunique() > 8 else summary
+        doc.summary.append(f"errors at k = {last_k}:\n" + shown.to_string(index=False, float_format="%.4g"))
+        if len(shown) < len(summary):
+            spread = summary.groupby("quantity", observed=True)["rmse"].agg(["median", "max"])
+            doc.summary.extend(
+                f"{q}: RMSE over {summary['node'].nunique()} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
+                for q, r in spread.iterrows()
+            )
         first = pd.read_parquet(
             sorted(point_dir.glob("batch-*/estimates.parquet"))[0], filters=[("run", "==", 0)]
         )
