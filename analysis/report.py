@@ -132,8 +132,9 @@ def _point_report(
         doc.summary.append(f"errors at k = {last_k}:\n" + shown.to_string(index=False, float_format="%.4g"))
         if len(shown) < len(summary):
             spread = summary.groupby("quantity", observed=True)["rmse"].agg(["median", "max"])
+            count = summary["node"].nunique()
             doc.summary.extend(
-                f"{q}: RMSE over {summary['node'].nunique()} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
+                f"{q}: RMSE over {count} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
                 for q, r in spread.iterrows()
             )
         first = pd.read_parquet(

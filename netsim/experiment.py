@@ -155,9 +155,10 @@ class Experiment:
         self.batch_runs = check_int(
             "batch_runs", defaults["batch_runs"] if batch_runs is None else batch_runs, minimum=1
         )
-        self.grid = {k: list(v) for k, v in (grid or {}).items()}
+        self.grid = {**base.spec["sweep"], **{k: list(v) for k, v in (grid or {}).items()}}
         self.labels = _grid_points(self.grid)
         spec = base.to_dict(resolved=True)  # clocks drawn once: every point shares them
+        spec["sweep"] = {}  # a point is one scenario
         self.points = []
         for label in self.labels:
             point = spec

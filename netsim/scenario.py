@@ -20,6 +20,8 @@ Top-level ``description`` (text) and these tables (units in the key names):
   change_interval_s, bounds_ppm} (or none).
 * ``record``: messages, measurements, estimates, topology (true/false per table).
 * ``report``: nodes (to plot), entropy_max_order (0: no Markov-order test), theory.
+* ``sweep``: ``"field.path" = [values]`` — grid axes for ``Experiment`` / ``clocknet run``
+  (quote the dotted key in TOML); each grid point is validated as a scenario.
 """
 
 from __future__ import annotations
@@ -111,13 +113,13 @@ def _keys(path: str, body: Mapping[str, Any], allowed: Any) -> None:
 def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
     """Defaults overlaid with ``spec`` (one level deep; a new topology kind starts afresh)."""
     _table("scenario", spec)
-    _keys("", spec, {*DEFAULTS, "description"})
+    _keys("", spec, {*DEFAULTS, "description", "sweep"})
     out: dict[str, Any] = copy.deepcopy(DEFAULTS)
     description = spec.get("description", "")
     if not isinstance(description, str):
         raise ConfigError("description must be a string")
     for section, body in spec.items():
-        if section == "description":
+        if section in ("description", "sweep"):
             continue
         body = _table(section, body)
         if section == "topology":
@@ -137,6 +139,20 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
     if "nodes" not in out["network"]:
         raise ConfigError("network.nodes is required")
     out["description"] = description
+    out["sweep"] = _sweep(spec.get("sweep", {}))
+    return out
+
+
+def _sweep(value: Any) -> dict[str, list[Any]]:
+    """The ``sweep`` table: dotted field path → non-empty list of values (a grid axis each)."""
+    body = _table("sweep", value)
+    out = {}
+    for key, values in body.items():
+        if not isinstance(key, str) or "." not in key:
+            raise ConfigError(f'sweep keys must be dotted field paths like "channel.loss.p", got {key!r}')
+        if not isinstance(values, list | tuple) or len(values) == 0:
+            raise ConfigError(f"sweep.{key} must be a non-empty list of values")
+        out[key] = list(values)
     return out
 
 

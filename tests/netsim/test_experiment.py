@@ -162,3 +162,29 @@ iterations = 300
     clean = tmp_path / "clean"
     subprocess.run([*cmd[:-4], "--out", str(clean), "--quiet", "--no-report"], cwd=tmp_path, check=True)
     assert_same(tables(out), tables(clean))
+
+
+def test_sweep_table_in_a_scenario_file(tmp_path) -> None:
+    path = tmp_path / "sweep.toml"
+    path.write_text(
+        """
+[sweep]
+"measurement.noise_var" = [1e-4, 4e-4]
+"estimator.iterations" = [5, 10]
+[network]
+nodes = 3
+[topology]
+kind = "static"
+edges = [[0, 1], [1, 2]]
+[run]
+runs = 10
+"""
+    )
+    exp = Experiment(path)
+    assert [p.section("estimator")["iterations"] for p in exp.points] == [5, 10, 5, 10]
+    assert exp.labels[1] == {"measurement.noise_var": 1e-4, "estimator.iterations": 10}
+    out = exp.run(tmp_path / "s", quiet=True)
+    assert read_table(out, "estimates", 3)["k"].max() == 10
+    assert read_scenario(out, 2).section("measurement")["noise_var"] == 4e-4
+    with pytest.raises(ConfigError, match="unknown key channel.loss.q"):
+        Experiment(path, grid={"channel.loss.q": [0.1]})

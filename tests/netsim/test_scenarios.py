@@ -145,6 +145,11 @@ CASES = [
         with_("estimator.iteration_ms", 1000),
         "unknown key estimator.iteration_ms; did you mean 'iteration_s'?",
     ),
+    (
+        {**BASE, "sweep": {"network": [1, 2]}},
+        "sweep keys must be dotted field paths like \"channel.loss.p\", got 'network'",
+    ),
+    ({**BASE, "sweep": {"channel.loss.p": 0.1}}, "sweep.channel.loss.p must be a non-empty list of values"),
 ]
 
 
