@@ -113,12 +113,16 @@ def _point_report(
             steady = curve = None
             if th is not None:
                 system, e0, p0 = th
-                steady = system.steady_state()
                 curve = system.transient(last_k, initial_mean=e0, initial_distribution=p0)
+                try:
+                    steady = system.steady_state()
+                except ConfigError as exc:  # e.g. a reducible chain: the transient still applies
+                    doc.text(f"No steady state for {q}: {exc}.")
                 sel = summary["quantity"] == q
                 summary.loc[sel, "theory_var"] = summary.loc[sel, "node"].map(curve.variance.iloc[-1])
-                summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
-                if q == QUANTITIES[0]:
+                if steady is not None:
+                    summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
+                if q == QUANTITIES[0] and steady is not None:
                     verdict = "converges in mean square" if steady.converges else "does NOT converge"
                     doc.headline(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: the error {verdict}.")
             for u in nodes:

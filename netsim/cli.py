@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -165,25 +166,39 @@ def _demo(args: argparse.Namespace) -> None:
 COMMANDS = {"scenarios": _scenarios, "run": _run, "report": _report, "theory": _theory, "demo": _demo}
 
 
+def _one_line_warnings() -> Any:
+    """A ``showwarning`` printing each distinct warning once, on one line of stderr."""
+    seen: set[str] = set()
+
+    def show(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if str(message) not in seen:
+            seen.add(str(message))
+            print(f"clocknet: warning: {message}", file=sys.stderr)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from netsim.experiment import Interrupted
 
-    try:
-        COMMANDS[args.command](args)
-    except ConfigError as exc:
-        print(f"clocknet: error: {exc}", file=sys.stderr)
-        return 2
-    except Interrupted as exc:
-        print(f"clocknet: {exc}", file=sys.stderr)
-        return 130
-    except KeyboardInterrupt:
-        print("clocknet: interrupted", file=sys.stderr)
-        return 130
-    except Exception:  # an internal failure: say so, keep the details for the bug report
-        print("clocknet: internal error (please report it with the lines below)", file=sys.stderr)
-        traceback.print_exc()
-        return 1
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warnings()
+        try:
+            COMMANDS[args.command](args)
+        except ConfigError as exc:
+            print(f"clocknet: error: {exc}", file=sys.stderr)
+            return 2
+        except Interrupted as exc:
+            print(f"clocknet: {exc}", file=sys.stderr)
+            return 130
+        except KeyboardInterrupt:
+            print("clocknet: interrupted", file=sys.stderr)
+            return 130
+        except Exception:  # an internal failure: say so, keep the details for the bug report
+            print("clocknet: internal error (please report it with the lines below)", file=sys.stderr)
+            traceback.print_exc()
+            return 1
     return 0
 
 

@@ -50,13 +50,12 @@ def test_theory_command_prints_the_lemma(capsys) -> None:
 
 
 def test_theory_reports_cut_off_nodes(capsys) -> None:
-    from mobility import TheoremWarning
-
     edges = "topology.graphs=[[[0, 1]], [[2, 3]], [[0, 1]]]"
-    with pytest.warns(TheoremWarning, match="union graph is disconnected"):
-        assert main(["theory", "paper-4node", "--set", edges]) == 0
-    out = capsys.readouterr().out
-    assert "rho(D_b) = 1\n" in out and "cut off from every reference: [2, 3]" in out
+    assert main(["theory", "paper-4node", "--set", edges]) == 0
+    captured = capsys.readouterr()
+    assert "rho(D_b) = 1\n" in captured.out and "cut off from every reference: [2, 3]" in captured.out
+    warning = "clocknet: warning: graphs: the union graph is disconnected, components [[0, 1], [2, 3]]"
+    assert captured.err.count(warning) == 1  # one line, once
 
 
 def test_internal_failure_exits_1(monkeypatch, capsys) -> None:
