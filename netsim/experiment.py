@@ -155,7 +155,11 @@ class Experiment:
         self.batch_runs = check_int(
             "batch_runs", defaults["batch_runs"] if batch_runs is None else batch_runs, minimum=1
         )
+        _grid_points(grid or {})  # reject non-list axes before copying them
         self.grid = {**base.spec["sweep"], **{k: list(v) for k, v in (grid or {}).items()}}
+        for field in self.grid:
+            if field.split(".")[0] in ("run", "sweep"):
+                raise ConfigError(f"cannot sweep {field}: runs, seed and engine belong to the experiment")
         self.labels = _grid_points(self.grid)
         spec = base.to_dict(resolved=True)  # clocks drawn once: every point shares them
         spec["sweep"] = {}  # a point is one scenario

@@ -188,3 +188,7 @@ runs = 10
     assert read_scenario(out, 2).section("measurement")["noise_var"] == 4e-4
     with pytest.raises(ConfigError, match="unknown key channel.loss.q"):
         Experiment(path, grid={"channel.loss.q": [0.1]})
+    with pytest.raises(ConfigError, match=r"grid\['run.seed'\] must be a non-empty list"):
+        Experiment(path, grid={"run.seed": "123"})
+    with pytest.raises(ConfigError, match="cannot sweep run.seed: runs, seed and engine belong"):
+        Experiment(path, grid={"run.seed": [1, 2]})
