@@ -30,11 +30,9 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, gmres
 
-from mobility.markov import check_transition, stationary_distribution
+from mobility.markov import check_transition, components, is_irreducible, stationary_distribution
 from netsim.topology import canonical_edges
 from netsim.validate import ConfigError, check_int
 from protocols.relative import WEIGHTS
@@ -63,10 +61,8 @@ _RTOL = 1e-14
 def cut_off_nodes(n_nodes: int, graphs: Sequence[np.ndarray], references: Sequence[int]) -> list[int]:
     """Nodes with no path to any reference in the union graph (they cannot converge)."""
     union = np.concatenate([np.asarray(g).reshape(-1, 2) for g in graphs] + [np.empty((0, 2), int)])
-    adj = csr_matrix((np.ones(len(union)), (union[:, 0], union[:, 1])), shape=(n_nodes, n_nodes))
-    _, labels = connected_components(adj, directed=False)
-    reached = np.isin(labels, labels[list(references)])
-    return np.flatnonzero(~reached).tolist()
+    refs = set(references)
+    return sorted(u for part in components(n_nodes, union) if not refs & set(part) for u in part)
 
 
 @dataclass(frozen=True)
@@ -464,7 +460,7 @@ def _steady_state(system: JumpLinearSystem, method: str = "auto") -> SteadyState
     index = pd.Index(system.nodes, name="node")
     cut = tuple(cut_off_nodes(system.n_nodes, system.graphs, system.references))
     P = system.P
-    if not _irreducible(P):
+    if not is_irreducible(P):
         raise ConfigError(
             "transition: the chain is reducible, so the steady state depends on the initial mode; "
             "use transient() with an initial distribution"
@@ -488,11 +484,6 @@ def _steady_state(system: JumpLinearSystem, method: str = "auto") -> SteadyState
     return SteadyState(
         rho, pd.Series(mean, index, name="mean"), corr, bool(rho < 1 and not cut), cut, method, residual
     )
-
-
-def _irreducible(P: np.ndarray) -> bool:
-    n_comp, _ = connected_components(csr_matrix(P > 0), directed=True, connection="strong")
-    return n_comp == 1
 
 
 def steady_state(

@@ -23,7 +23,14 @@ from netsim import rng
 from netsim.topology import canonical_edges
 from netsim.validate import ConfigError, check_int, check_positive
 
-__all__ = ["MarkovTopology", "TheoremWarning", "check_transition", "stationary_distribution"]
+__all__ = [
+    "MarkovTopology",
+    "TheoremWarning",
+    "check_transition",
+    "components",
+    "is_irreducible",
+    "stationary_distribution",
+]
 
 _BLOCK = 1024
 _TOL = 1e-9
@@ -62,10 +69,18 @@ def stationary_distribution(P: np.ndarray) -> np.ndarray:
     return pi / pi.sum()
 
 
-def _components(n_nodes: int, edges: np.ndarray) -> list[list[int]]:
+def components(n_nodes: int, edges: np.ndarray) -> list[list[int]]:
+    """Connected components (sorted node lists) of the undirected graph ``edges`` on n_nodes nodes."""
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     adj = csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_nodes, n_nodes))
     k, labels = connected_components(adj, directed=False)
     return [np.flatnonzero(labels == c).tolist() for c in range(k)]
+
+
+def is_irreducible(P: np.ndarray) -> bool:
+    """Every state reaches every other (one strongly connected component of P > 0)."""
+    n_comp, _ = connected_components(csr_matrix(np.asarray(P) > 0), directed=True, connection="strong")
+    return bool(n_comp == 1)
 
 
 class MarkovTopology:
@@ -124,8 +139,7 @@ class MarkovTopology:
         self._blocks = [np.vstack([theta0, self._walk(theta0, _BLOCK - 1)])]
 
     def _check_theorem(self) -> None:
-        n_comp, _ = connected_components(csr_matrix(self.P > 0), directed=True, connection="strong")
-        if n_comp > 1:
+        if not is_irreducible(self.P):
             warnings.warn(
                 "transition: the chain is not irreducible (not ergodic); the paper's theorem does not apply",
                 TheoremWarning,
@@ -139,7 +153,7 @@ class MarkovTopology:
                 stacklevel=3,
             )
         union = np.concatenate(self.graphs) if self.graphs else np.empty((0, 2), dtype=np.int64)
-        parts = _components(self._n, union)
+        parts = components(self._n, union)
         if len(parts) > 1:
             warnings.warn(
                 f"graphs: the union graph is disconnected, components {parts}; the estimates "

@@ -9,6 +9,10 @@ from analysis.markov import conditional_entropies, markov_order, transition_matr
 from netsim import ConfigError
 
 L = 200_000
+# The plug-in entropy of L samples has SE ≈ √(τ Var[log₂ p(X)] / L): Var ≲ 0.3, τ (integrated
+# autocorrelation) ≤ 6 for these chains, L = 2·10⁵ → SE ≲ 3e-3; ENTROPY_TOL is 3–4 SE.
+# The Miller–Madow bias, (K − 1)/(2L ln 2) ≤ 3e-4 for K ≤ 81 tuples, is well inside.
+ENTROPY_TOL = 1e-2
 
 
 def chain(P: np.ndarray, n: int, seed: int) -> np.ndarray:
@@ -66,7 +70,7 @@ def test_iid_is_flat() -> None:
     H = conditional_entropies(x, max_order=3)
     h1 = -(0.5 * np.log2(0.5) + 0.3 * np.log2(0.3) + 0.2 * np.log2(0.2))
     assert H[0] == pytest.approx(np.log2(3))
-    np.testing.assert_allclose(H[1:], h1, atol=2e-3)  # plug-in bias ≈ 27/(2L ln 2) ≈ 1e-4
+    np.testing.assert_allclose(H[1:], h1, atol=ENTROPY_TOL)  # i.i.d.: τ = 1, SE ≈ 1.6e-3
     assert markov_order(x).order == 0
 
 
@@ -76,8 +80,9 @@ def test_first_order_chain_drops_once() -> None:
     H = conditional_entropies(x, max_order=3)
     pi = np.array([2 / 3, 1 / 3])
     rate = pi[0] * h2(0.1) + pi[1] * h2(0.2)  # the chain's entropy rate
-    assert H[1] == pytest.approx(h2(1 / 3), abs=5e-3)
-    np.testing.assert_allclose(H[2:], rate, atol=5e-3)
+    assert H[1] == pytest.approx(h2(1 / 3), abs=ENTROPY_TOL)
+    np.testing.assert_allclose(H[2:], rate, atol=ENTROPY_TOL)
+    assert H[1] - H[2] > 10 * ENTROPY_TOL  # the drop is real
     result = markov_order(x)
     assert result.order == 1 and result.reliable
 
@@ -85,9 +90,9 @@ def test_first_order_chain_drops_once() -> None:
 def test_second_order_chain_drops_twice() -> None:
     x = second_order(L, 4)
     H = conditional_entropies(x, max_order=4)
-    assert H[1] == pytest.approx(1.0, abs=5e-3)
-    assert H[2] == pytest.approx(1.0, abs=5e-3)  # x_{k−1} says nothing
-    np.testing.assert_allclose(H[3:], h2(0.05), atol=5e-3)
+    assert H[1] == pytest.approx(1.0, abs=ENTROPY_TOL)
+    assert H[2] == pytest.approx(1.0, abs=ENTROPY_TOL)  # x_{k−1} says nothing
+    np.testing.assert_allclose(H[3:], h2(0.05), atol=ENTROPY_TOL)
     assert markov_order(x).order == 2
     assert markov_order(x, max_order=1).order is None  # still dropping at the last order checked
 

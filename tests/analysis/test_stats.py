@@ -52,7 +52,10 @@ def test_standard_errors_are_calibrated() -> None:
     assert len(s) == 15 and (s["n"] == 4000).all()
     assert (s["mean"].abs() <= 4 * s["mean_se"]).all()
     assert (np.abs(s["var"] - 4) <= 4 * s["var_se"]).all()
+    # var_se rests on the sample m₄, whose relative SE for normal data is √(96/n)/3 ≈ 5 %,
+    # i.e. ≈ 4 % on √(m₄ − s⁴): rtol 0.15 is about 4 SE
     np.testing.assert_allclose(s["var_se"], 4 * np.sqrt(2 / 4000), rtol=0.15)
+    # the sample median of N(0, σ²) has SE σ√(π/(2n)); 4 SE
     np.testing.assert_allclose(s["q50"], 0, atol=4 * 2 * np.sqrt(np.pi / 2 / 4000))
 
 

@@ -14,6 +14,7 @@ import pytest
 
 from analysis import theory
 from netsim import ConfigError
+from tests.conftest import variance_se
 
 GRAPHS = [[[0, 1]], [[1, 2]], [[2, 3], [0, 3]]]
 P = np.array([[0.3, 0.0, 0.7], [0.1, 0.5, 0.4], [0.0, 0.5, 0.5]])
@@ -74,7 +75,7 @@ def test_four_node_steady_state_matches_monte_carlo(gamma: float) -> None:
     s = theory.steady_state(GRAPHS, P, [0], 4, VAR, gamma)
     for u in (1, 2, 3):
         x = e[:, u]
-        var_se = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / runs)
+        var_se = variance_se(x)
         assert abs(x.var() - s.variance[u]) <= 4 * var_se, (u, x.var(), s.variance[u])
         assert abs(x.mean() - s.mean[u]) <= 4 * x.std() / np.sqrt(runs), (u, x.mean(), s.mean[u])
     if gamma:
@@ -91,7 +92,7 @@ def test_four_node_transient_matches_monte_carlo() -> None:
         for u in (1, 2, 3):
             x = e[k, :, u]
             se_mean = x.std() / np.sqrt(runs)
-            se_var = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / runs)
+            se_var = variance_se(x)
             assert abs(x.mean() - tr.mean.loc[k, u]) <= 4 * se_mean + 1e-12, (k, u)
             assert abs(x.var() - tr.variance.loc[k, u]) <= 4 * se_var + 1e-12, (k, u)
     np.testing.assert_allclose(tr.mean.loc[0].to_numpy(), e0[1:])
@@ -181,7 +182,7 @@ def test_fast_engine_follows_the_transient() -> None:
     e = result.estimates[result.estimates["quantity"] == "log_skew"]
     for (k, u), x in e[e["k"].isin([1, 4, 40]) & (e["node"] > 0)].groupby(["k", "node"])["error"]:
         x = x.to_numpy()
-        se_var = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / runs)
+        se_var = variance_se(x)
         assert abs(x.mean() - tr.mean.loc[k, u]) <= 4 * x.std() / np.sqrt(runs) + 1e-12, (k, u)
         assert abs(x.var() - tr.variance.loc[k, u]) <= 4 * se_var + 1e-12, (k, u)
 

@@ -8,6 +8,7 @@ import pytest
 import netsim
 from analysis import markov, theory
 from netsim.scenario import builtin_scenarios, load_scenario
+from tests.conftest import variance_se
 
 REDUCED = {
     "paper-4node": {"run.runs": 20},
@@ -45,7 +46,7 @@ def test_paper_4node_matches_theory_through_the_public_api() -> None:
     e = result.estimates
     for u in (1, 2, 3):
         x = e[(e.quantity == "log_skew") & (e.k == 200) & (e.node == u)]["error"].to_numpy()
-        se = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / len(x))
+        se = variance_se(x)
         assert len(x) == 1000 and abs(x.var() - steady.variance[u]) <= 4 * se
 
 

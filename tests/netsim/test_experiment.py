@@ -19,6 +19,7 @@ from analysis.report import theory_for
 from netsim import ConfigError, experiment
 from netsim.engines import TABLES
 from netsim.experiment import Experiment, Interrupted, read_results, read_scenario, read_table
+from tests.conftest import variance_se
 
 SMALL = {
     "network": {"nodes": 4, "references": [0], "offset_s": [0.0, 0.2, -0.1, 0.5]},
@@ -84,7 +85,7 @@ def test_grid_points_follow_the_theory(tmp_path) -> None:
         e = read_table(out, "estimates", point)
         for u in (1, 2, 3):
             x = e[(e.quantity == "offset") & (e.k == 30) & (e.node == u)]["error"].to_numpy()
-            se = np.sqrt((np.mean((x - x.mean()) ** 4) - x.var() ** 2) / len(x))
+            se = variance_se(x)
             assert abs(x.var() - curve.variance.loc[30, u]) <= 4 * se
             assert abs(x.mean() - curve.mean.loc[30, u]) <= 4 * x.std() / np.sqrt(len(x))
 
