@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from netsim.scenario import Scenario, as_scenario
+from netsim.scenario import Scenario, load_scenario
 from netsim.validate import ConfigError, check_int
 
 __all__ = ["Results", "run", "run_batch", "TABLES"]
@@ -53,7 +53,10 @@ def run(
     advanced together; des: one run per world), so the tables for given (seed, runs,
     batch_runs) never depend on how the work is spread.
     """
-    spec = as_scenario(scenario, 0 if seed is None else _check_seed(seed))
+    if seed is not None:
+        seed = _check_seed(seed)
+    # a dict draws its distribution-valued clocks from the run seed (default: its run.seed)
+    spec = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, seed=seed)
     defaults = spec.section("run")
     runs = check_int("runs", defaults["runs"] if runs is None else runs, minimum=1)
     return run_batch(
