@@ -115,14 +115,13 @@ class MarkovTopology:
         if initial is None:
             self.initial = self.pi
         else:
+            bad = ConfigError(f"initial must be a probability vector of length {N}, got {initial!r}")
             try:
                 self.initial = np.array(initial, dtype=float)
             except (TypeError, ValueError):
-                raise ConfigError(
-                    f"initial must be a probability vector of length {N}, got {initial!r}"
-                ) from None
+                raise bad from None
             if self.initial.shape != (N,) or (self.initial < 0).any() or abs(self.initial.sum() - 1) > _TOL:
-                raise ConfigError(f"initial must be a probability vector of length {N}, got {initial!r}")
+                raise bad
         self._check_theorem()
         adjacency = []
         for e in self.graphs:
