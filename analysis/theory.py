@@ -10,8 +10,9 @@ full (m, m) covariance Σ; the lemma's Γ = E[ε εᵀ] = Σ + γγᵀ. ε(k) is
 independent of θ and of e(0).
 
 Weights (the paper's W, W_uv = w_vu): ``None``/"unit", "inverse_variance", a rule
-``(u, v, variance) -> w_vu`` (as in ``protocols.relative``), an (n, n) matrix with
-w_uu on the diagonal, or one such matrix per mode.
+``(u, v, variance) -> w_vu`` (as in ``protocols.relative``; then w_uu is the mean of u's
+neighbour weights in each mode, as in both engines), an (n, n) matrix with w_uu on the
+diagonal, or one such matrix per mode.
 
 Mode moments q_j(k) = E[e(k) 1{θ(k)=j}], Q_j(k) = E[e(k)e(k)ᵀ 1{θ(k)=j}] obey
 q_j ← Σ_i p_ij (J_i q_i + π_i(k) B_i γ),
@@ -239,8 +240,13 @@ def _covariance(noise_var: Any, edges: np.ndarray) -> np.ndarray:
     return np.diag(var)
 
 
-def _weights(weights: Any, n: int, N: int, var: np.ndarray) -> np.ndarray:
-    """Weight matrices (N, n, n), W[i, u, v] = w_vu and W[i, u, u] = w_uu; ``var`` is (n, n)."""
+def _weights(weights: Any, n: int, graphs: Sequence[np.ndarray], var: np.ndarray) -> np.ndarray:
+    """Weight matrices (N, n, n), W[i, u, v] = w_vu and W[i, u, u] = w_uu; ``var`` is (n, n).
+
+    A rule (name or callable) gives w_vu = rule(u, v, var_uv) and, as both engines do,
+    w_uu = the mean of u's neighbour weights in that mode (1 without neighbours).
+    """
+    N = len(graphs)
     if weights is None:
         weights = "unit"
     if isinstance(weights, str):
@@ -249,14 +255,27 @@ def _weights(weights: Any, n: int, N: int, var: np.ndarray) -> np.ndarray:
         weights = WEIGHTS[weights]
     if callable(weights):
         rule: Callable[[int, int, float], float] = weights
-        W = np.array([[1.0 if u == v else rule(u, v, var[u, v]) for v in range(n)] for u in range(n)])
+        pair = np.array([[0.0 if u == v else rule(u, v, var[u, v]) for v in range(n)] for u in range(n)])
+        W = np.empty((N, n, n))
+        for i, g in enumerate(graphs):
+            adj = np.zeros((n, n), dtype=bool)
+            adj[g[:, 0], g[:, 1]] = adj[g[:, 1], g[:, 0]] = True
+            degree = adj.sum(axis=1)
+            W[i] = pair
+            W[i][np.diag_indices(n)] = np.where(
+                degree > 0, (pair * adj).sum(axis=1) / np.maximum(degree, 1), 1.0
+            )
     else:
         W = np.asarray(weights, dtype=float)
     if W.shape == (n, n):
         W = np.broadcast_to(W, (N, n, n))
     if W.shape != (N, n, n):
         raise ConfigError(f"weights must be (n, n) = ({n}, {n}) or one matrix per mode ({N}, {n}, {n})")
-    if not np.isfinite(W).all() or (W <= 0).any():
+    if (
+        not np.isfinite(W).all()
+        or (W[:, ~np.eye(n, dtype=bool)] <= 0).any()
+        or (np.diagonal(W, 0, 1, 2) <= 0).any()
+    ):
         raise ConfigError("weights must be finite and > 0")
     return W
 
@@ -287,7 +306,7 @@ def build(
     Gamma = Sigma + np.outer(gamma, gamma)
     var = np.ones((n, n))
     var[union[:, 0], union[:, 1]] = var[union[:, 1], union[:, 0]] = np.diag(Sigma)
-    W = _weights(weights, n, N, var)
+    W = _weights(weights, n, G, var)
     nodes = np.setdiff1d(np.arange(n), refs)
     pos = np.full(n, -1)
     pos[nodes] = np.arange(len(nodes))
@@ -312,7 +331,7 @@ def build(
 
 
 def from_scenario(scenario: Any, quantity: str = "log_skew") -> JumpLinearSystem:
-    """The error MJLS of a scenario's fast engine (static or Markov topology; w_uu = 1)."""
+    """The error MJLS of a scenario's fast engine (static or Markov topology; the engine's weight rule)."""
     from netsim.scenario import as_scenario
 
     s = as_scenario(scenario)

@@ -5,7 +5,8 @@ undirected edge (u < v) gets ζ_uv(k) = x_u − x_v + ε_uv(k) with ε ~ N(noise
 noise_var) i.i.d. over edges, k and runs, and v uses ζ_vu = −ζ_uv; both copies
 (log-skew and offset) are advanced with the shared update law, vectorized over
 runs × nodes (no Python loop over runs or edges). Weights: the scenario's rule
-evaluated once per pair at the (common) noise variance, w_uu = 1.
+evaluated once per pair at the (common) noise variance; w_uu is the mean of that
+update's neighbour weights (1 for unit weights), as in the des engine's ``RelativeSync``.
 """
 
 from __future__ import annotations
@@ -63,7 +64,6 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
     run_col = np.repeat(runs, n)
     node_col = np.tile(np.arange(n), R)
     table, topo_table = trace["estimates"], trace["topology"]
-    ones = np.ones(R * n)
     # w_vu for every pair from the scenario's rule at the noise variance (all edges alike)
     rule = est["weights"] if callable(est["weights"]) else WEIGHTS[est["weights"]]
     var = float(meas["noise_var"])
@@ -96,10 +96,13 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
         src = np.concatenate([hi, lo])
         dst = np.concatenate([lo, hi])
         w = weight[dst % n, src % n]
+        count = np.bincount(dst, minlength=R * n)
+        w_self = np.bincount(dst, w, minlength=R * n) / np.maximum(count, 1)
+        w_self[count == 0] = 1.0  # no neighbours: x̂_u is kept whatever w_uu
         for q in QUANTITIES:
             eps = mean + std * noise.standard_normal(len(lo))
             zeta = truth[q][lo] - truth[q][hi] + eps  # ζ_uv = x_u − x_v + ε, u = lo measures
-            x[q] = update_batch(x[q], src, dst, np.concatenate([zeta, -zeta]), w, ones, fixed)
+            x[q] = update_batch(x[q], src, dst, np.concatenate([zeta, -zeta]), w, w_self, fixed)
         record(k + 1)
 
 

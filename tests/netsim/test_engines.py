@@ -156,20 +156,26 @@ def test_unknown_engine() -> None:
 
 
 def test_fast_engine_applies_the_weight_rule() -> None:
-    """Zero noise, one iteration on the path 0 – 1 – 2 with w_vu = 2, w_uu = 1, x̂(0) = 0:
-    x̂_1 = (2(x_0 + ζ_10) + 2(x̂_2 + ζ_12)) / 5 and x̂_2 = 2(x̂_1 + ζ_21) / 3."""
+    """Zero noise, one iteration on the path 0 – 1 – 2, x̂(0) = 0, w_vu = 2 for v = 0 else 1, and
+    w_uu = the mean of u's neighbour weights (as in the des engine): w_11 = 1.5, w_22 = 1, so
+    x̂_1 = (2(x_0 + ζ_10) + 1(x̂_2 + ζ_12)) / 4.5 and x̂_2 = (x̂_1 + ζ_21) / 2."""
     spec = {
         "network": {"nodes": 3, "references": [0], "skew_ppm": [0.0, 100.0, -50.0]},
         "topology": {"kind": "static", "edges": [[0, 1], [1, 2]]},
         "measurement": {"noise_mean": 0.0, "noise_var": 0.0},
-        "estimator": {"iterations": 1, "weights": lambda u, v, var: 2.0},
+        "estimator": {"iterations": 1, "weights": lambda u, v, var: 2.0 if v == 0 else 1.0},
     }
     res = run(spec, engine="fast", runs=2, seed=0)
     x = np.log1p(np.array([0.0, 100.0, -50.0]) * 1e-6)
     e = res.estimates
     got = e[(e.quantity == "log_skew") & (e.k == 1) & (e.run == 1)].set_index("node")["estimate"]
-    assert got[1] == pytest.approx((2 * (x[0] + x[1] - x[0]) + 2 * (0 + x[1] - x[2])) / 5, rel=1e-12)
-    assert got[2] == pytest.approx(2 * (0 + x[2] - x[1]) / 3, rel=1e-12)
+    assert got[1] == pytest.approx((2 * (x[0] + x[1] - x[0]) + 1 * (0 + x[1] - x[2])) / 4.5, rel=1e-12)
+    assert got[2] == pytest.approx((0 + x[2] - x[1]) / 2, rel=1e-12)
+    # the theory builds the same J: node 1 keeps 1.5/4.5 of its own error
+    from analysis import theory
+
+    J = theory.from_scenario(res.scenario).J[0]
+    np.testing.assert_allclose(J, [[1.5 / 4.5, 1 / 4.5], [1 / 2, 1 / 2]])
 
 
 def test_des_inverse_variance_weights_freeze_after_k0() -> None:
