@@ -330,14 +330,18 @@ def build(
     return JumpLinearSystem(n, tuple(refs), nodes, union, P, J, B, gamma, Gamma, G)
 
 
+def _check_quantity(quantity: str) -> None:
+    if quantity not in ("log_skew", "offset"):
+        raise ConfigError(f"quantity must be 'log_skew' or 'offset', got {quantity!r}")
+
+
 def from_scenario(scenario: Any, quantity: str = "log_skew") -> JumpLinearSystem:
     """The error MJLS of a scenario's fast engine (static or Markov topology; the engine's weight rule)."""
     from netsim.scenario import as_scenario
 
     s = as_scenario(scenario)
     top, meas, est = s.section("topology"), s.section("measurement"), s.section("estimator")
-    if quantity not in ("log_skew", "offset"):
-        raise ConfigError(f"quantity must be 'log_skew' or 'offset', got {quantity!r}")
+    _check_quantity(quantity)
     if top["kind"] == "static":
         graphs, P = [top.get("edges", ())], [[1.0]]
     elif top["kind"] == "markov":
@@ -354,8 +358,7 @@ def initial_conditions(scenario: Any, quantity: str = "log_skew") -> tuple[np.nd
     from netsim.scenario import as_scenario
 
     s = as_scenario(scenario)
-    if quantity not in ("log_skew", "offset"):
-        raise ConfigError(f"quantity must be 'log_skew' or 'offset', got {quantity!r}")
+    _check_quantity(quantity)
     nodes = np.setdiff1d(np.arange(s.n_nodes), s.references)
     truth = s.log_skew if quantity == "log_skew" else s.offset_truth()
     e0 = float(s.section("estimator")[f"initial_{quantity}"]) - truth[nodes]
@@ -384,10 +387,8 @@ def spectral_radius(system: JumpLinearSystem, method: str = "auto") -> float:
     if system.n_b == 0:
         return 0.0
     method = _method(system, method)
-    if method == "dense":
-        return float(np.abs(np.linalg.eigvals(system.D())).max())
     size = system.n_modes * system.n_b**2
-    if size <= 2:
+    if method == "dense" or size <= 2:  # ARPACK needs k = 1 < size − 1
         return float(np.abs(np.linalg.eigvals(system.D())).max())
     try:
         vals = eigs(

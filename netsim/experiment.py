@@ -291,9 +291,10 @@ class Experiment:
     def _dispatch(
         self, todo: list[Task], out: Path, executor: str, workers: int | None, address: str | None
     ) -> Iterator[tuple[Task, float]]:
+        specs = [p.to_dict(resolved=True) for p in self.points]  # once per point, not per task
         args = [
             (
-                self.points[t.point].to_dict(resolved=True),
+                specs[t.point],
                 self.point_seed(t.point),
                 self.engine,
                 self.batch_runs,
