@@ -1,7 +1,9 @@
 """The report of an experiment directory: statistics tables, the paper's figures, theory overlay.
 
-``write_report(out)`` reads ``out/manifest.json`` and the Parquet batches (statistics
-out of core), and writes ``out/report/report.md``, ``report.html`` and the figures:
+``write_report(out)`` reads ``out/manifest.json`` and the verified Parquet batches
+(statistics out of core; a missing or damaged batch is refused unless ``partial``,
+and a partial report says in its header what it used), and writes
+``out/report/report.md``, ``report.html`` and the figures:
 Fig. 3 (error mean and variance against k, with Lemma ss-var's transient and steady
 state where the scenario's graph set is known and small enough), Fig. 5 (estimate
 traces of run 0), Fig. 4 (example network snapshots) and Fig. 7 (conditional entropies
@@ -11,7 +13,6 @@ of the observed graph sequence, when the scenario asks for the Markov-order test
 from __future__ import annotations
 
 import html
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import markov, plots, stats, theory
+from netsim import store
 from netsim.validate import ConfigError
 
 __all__ = ["Report", "write_report", "theory_for", "THEORY_MAX_UNKNOWNS"]
@@ -91,19 +93,23 @@ def _report_nodes(scenario: Any) -> list[int]:
 
 
 def _point_report(
-    doc: _Doc, out: Path, fig_dir: Path, point: int, label: dict[str, Any], engine: str
+    doc: _Doc, folder: store.Folder, fig_dir: Path, point: int, label: dict[str, Any], partial: bool
 ) -> None:
     from netsim.experiment import read_scenario
 
-    scenario = read_scenario(out, point)
-    point_dir = out / f"point-{point:03d}"
+    scenario = read_scenario(folder.out, point)
+    engine = folder.identity["engine"]
     tag = f"p{point:03d}"
     nodes = _report_nodes(scenario)
     if label:
         doc.heading("Grid point " + ", ".join(f"{k} = {v}" for k, v in label.items()), 2)
     rec = scenario.section("record")
+    estimates = folder.files("estimates", point, partial=partial)
+    if partial and not estimates:
+        doc.text("No complete batch for this point.")
+        return
     if rec["estimates"]:
-        table = stats.error_stats(point_dir, quantities=list(QUANTITIES))
+        table = stats.error_stats(estimates, quantities=list(QUANTITIES))
         last_k = int(table["k"].max())
         final = table[(table["k"] == last_k) & ~table["node"].isin(scenario.references)]
         summary = final[["quantity", "node", "n", "mean", "var", "rmse", "q5", "q95"]].copy()
@@ -141,14 +147,13 @@ def _point_report(
                 f"{q}: RMSE over {count} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
                 for q, r in spread.iterrows()
             )
-        first = pd.read_parquet(
-            sorted(point_dir.glob("batch-*/estimates.parquet"))[0], filters=[("run", "==", 0)]
-        )
+        first_run = int(pd.read_parquet(estimates[0], columns=["run"])["run"].min())
+        first = pd.read_parquet(estimates[0], filters=[("run", "==", first_run)])
         for q in QUANTITIES:
             name = fig_dir / f"fig5-{tag}-{q}.png"
             plots.plot_estimates(first, nodes, quantity=q, path=name)
-            doc.figure(name, f"Fig. 5: {q} estimates of nodes {nodes} in run 0")
-        time_rows = stats.error_stats(point_dir, quantities=["time"], scale=1e6)
+            doc.figure(name, f"Fig. 5: {q} estimates of nodes {nodes} in run {first_run}")
+        time_rows = stats.error_stats(estimates, quantities=["time"], scale=1e6)
         if len(time_rows):
             t_final = time_rows[time_rows["k"] == time_rows["k"].max()]
             doc.heading("Global-time error (µs) at the last iteration", 3)
@@ -157,7 +162,7 @@ def _point_report(
             doc.summary.append(
                 f"global-time error at the last iteration: RMSE ≤ {worst:.3g} µs over all nodes"
             )
-            skew = stats.global_skew(point_dir, "time")
+            skew = stats.global_skew(estimates, "time")
             late = skew[skew["k"] == skew["k"].max()]["global_skew"] * 1e6
             doc.text(
                 "Global skew (max pairwise time difference) at the last iteration: "
@@ -165,10 +170,10 @@ def _point_report(
             )
     _snapshots(doc, scenario, fig_dir, tag)
     order = int(scenario.section("report")["entropy_max_order"])
-    if order and rec["topology"]:
-        topo = pd.read_parquet(
-            sorted(point_dir.glob("batch-*/topology.parquet"))[0], filters=[("run", "==", 0)]
-        )
+    topology = folder.files("topology", point, partial=partial)
+    if order and rec["topology"] and topology:
+        runs = pd.read_parquet(topology[0], columns=["run"])["run"]
+        topo = pd.read_parquet(topology[0], filters=[("run", "==", int(runs.min()))])
         seq = topo.sort_values("t")["graph_id"].to_numpy()
         H = markov.conditional_entropies(seq, max_order=order)
         shape = markov.markov_order(seq, max_order=max(order - 2, 0))
@@ -214,26 +219,40 @@ class Report:
     summary: str
 
 
-def write_report(out: str | Path) -> Report:
-    """Write ``out/report/report.md``, ``report.html`` and the figures."""
-    out = Path(out)
-    manifest_path = out / "manifest.json"
-    if not manifest_path.is_file():
-        raise ConfigError(f"{out} has no manifest.json: not an experiment directory")
-    manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-    ident = manifest["identity"]
-    fig_dir = out / "report"
-    fig_dir.mkdir(exist_ok=True)
+def write_report(out: str | Path, *, partial: bool = False) -> Report:
+    """Write ``out/report/report.md``, ``report.html`` and the figures.
+
+    Every batch is verified first; a missing or damaged one raises ``ConfigError`` naming
+    it, unless ``partial``, which reports on the verified batches and says so in the header.
+    """
+    folder = store.Folder.open(out)
+    store.remove_stale(folder.out)  # a killed writer's temporaries (never a live writer's)
+    problems = folder.problems()
+    if problems and not partial:
+        raise folder.refusal(problems)
+    manifest, ident = folder.manifest, folder.identity
+    fig_dir = folder.out / "report"
+    try:
+        fig_dir.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"report: cannot create {fig_dir} ({exc.strerror or exc})") from None
     doc = _Doc()
     description = ident["scenario"].get("description", "")
     doc.heading("clocknet report", 1)
     doc.text(description.split("\n")[0] if description else "(no description)")
     doc.text(
         f"engine {ident['engine']}, {ident['runs']} runs per point, seed {ident['seed']}, "
-        f"status {manifest.get('status', '?')}; clocknet {manifest['versions']['clocknet']}."
+        f"status {folder.status()}; clocknet {manifest.get('versions', {}).get('clocknet', '?')}."
     )
+    if problems:
+        used = sum(folder.runs_present(p) for p in range(folder.n_points))
+        shown = "; ".join(str(p) for p in problems[:5]) + (" …" if len(problems) > 5 else "")
+        doc.headline(
+            f"PARTIAL REPORT: {used} of {ident['runs'] * folder.n_points} runs used; "
+            f"{len(problems)} batches missing or damaged ({shown})."
+        )
     for point, label in enumerate(manifest["labels"]):
-        _point_report(doc, out, fig_dir, point, label, ident["engine"])
+        _point_report(doc, folder, fig_dir, point, label, partial)
     md = fig_dir / "report.md"
     md.write_text("\n".join(doc.md) + "\n", encoding="utf-8")
     body = "\n".join(doc.html)

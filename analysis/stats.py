@@ -1,7 +1,10 @@
 """From ``estimates`` tables (design.md §7) to tidy error statistics across Monte Carlo runs.
 
-Every function takes a DataFrame or a Parquet file / dataset directory. Parquet input is
-read in slices of whole groups (all rows of a set of nodes, or of runs), each at most
+Every function takes a DataFrame, a Parquet file, a list of files or a directory. A
+results folder of ``clocknet run`` (or one of its ``point-ppp`` folders) is read through
+``netsim.store``: only committed batches, each verified against its meta, and a missing
+or damaged batch is refused rather than silently left out. Parquet input is read in
+slices of whole groups (all rows of a set of nodes, or of runs), each at most
 ``max_rows`` rows, so results far larger than memory are summarized exactly.
 
 ``error_stats`` columns: quantity, node, k (or t_bin), t (mean global time, s), n (runs),
@@ -19,6 +22,7 @@ from typing import Any, TypeAlias
 import numpy as np
 import pandas as pd
 
+from netsim import store
 from netsim.validate import ConfigError, check_positive
 
 __all__ = [
@@ -31,25 +35,60 @@ __all__ = [
     "read_estimates",
 ]
 
-Source: TypeAlias = pd.DataFrame | str | Path
+Source: TypeAlias = pd.DataFrame | str | Path | Sequence[str | Path]
 MAX_ROWS = 2_000_000
 _COLUMNS = ["run", "node", "quantity", "k", "t", "estimate", "truth", "error"]
 
 
-def _dataset(path: str | Path) -> Any:
+def _results_files(p: Path) -> list[Path] | None:
+    """The verified estimates files if ``p`` is a results folder or one of its point folders."""
+    if (p / store.MANIFEST).is_file():
+        folder = store.Folder.open(p)
+        if folder.n_points != 1:
+            raise ConfigError(
+                f"estimates: {p} holds {folder.n_points} grid points; "
+                f"pass one point folder, e.g. {p}/point-001"
+            )
+        return folder.files("estimates", 0)
+    if p.name.startswith("point-") and (p.parent / store.MANIFEST).is_file():
+        try:
+            point = int(p.name[len("point-") :])
+        except ValueError:
+            return None
+        return store.Folder.open(p.parent).files("estimates", point)
+    return None
+
+
+def _dataset(source: str | Path | Sequence[str | Path]) -> Any:
     import pyarrow.dataset as ds
 
-    p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"estimates: no such file or directory: {p}")
-    if p.is_dir():  # files named estimates*.parquet or under a directory named estimates
-        found = sorted(p.rglob("*.parquet"))
-        files = [f for f in found if f.name.startswith("estimates") or f.parent.name == "estimates"]
+    if isinstance(source, str | Path):
+        p = Path(source)
+        if not p.exists():
+            raise ConfigError(f"estimates: no such file or directory: {p}")
+        files = _results_files(p) if p.is_dir() else [p]
+        if files is None:  # a plain directory: estimates*.parquet or under estimates/, no hidden entries
+            found = [f for f in sorted(p.rglob("*.parquet")) if not _hidden(f.relative_to(p))]
+            files = [f for f in found if f.name.startswith("estimates") or f.parent.name == "estimates"]
     else:
-        files = [p]
+        files = [Path(f) for f in source]
+        for f in files:
+            if not f.is_file():
+                raise ConfigError(f"estimates: no such file: {f}")
     if not files:
-        raise ConfigError(f"estimates: no estimates*.parquet files under {p}")
-    return ds.dataset([str(f) for f in files], format="parquet")
+        raise ConfigError(f"estimates: no estimates*.parquet files under {source}")
+    try:
+        return ds.dataset([str(f) for f in files], format="parquet")
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise ConfigError(f"estimates: unreadable Parquet input ({_first_line(exc)})") from None
+
+
+def _hidden(rel: Path) -> bool:
+    return any(part.startswith(".") for part in rel.parts)
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
 
 
 def _filters(quantities: Sequence[str] | None) -> Any:
@@ -62,8 +101,15 @@ def read_estimates(source: Source, quantities: Sequence[str] | None = None) -> p
     """The whole table (only for inputs that fit in memory)."""
     if isinstance(source, pd.DataFrame):
         return source if quantities is None else source[source["quantity"].isin(quantities)]
-    table = _dataset(source).to_table(filter=_filters(quantities))
-    return table.to_pandas()
+    return _read(_dataset(source), filter=_filters(quantities)).to_pandas()
+
+
+def _read(data: Any, **kwargs: Any) -> Any:
+    """``data.to_table(**kwargs)``; a damaged file is one ``ConfigError`` line, not a traceback."""
+    try:
+        return data.to_table(**kwargs)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"estimates: unreadable Parquet input ({_first_line(exc)})") from None
 
 
 def _slices(
@@ -84,14 +130,14 @@ def _slices(
     if missing:
         raise ConfigError(f"estimates: missing columns {sorted(missing)}")
     flt = _filters(quantities)
-    counts = data.to_table(columns=[key], filter=flt).column(key).value_counts().to_pylist()
+    counts = _read(data, columns=[key], filter=flt).column(key).value_counts().to_pylist()
     sizes = sorted((c["values"], c["counts"]) for c in counts)
     group: list[int] = []
     rows = 0
     for value, n in [*sizes, (None, 0)]:
         if group and (value is None or rows + n > max_rows):
             cond = pc.field(key).isin(group)
-            yield data.to_table(columns=columns, filter=cond if flt is None else cond & flt).to_pandas()
+            yield _read(data, columns=columns, filter=cond if flt is None else cond & flt).to_pandas()
             group, rows = [], 0
         if value is not None:
             group.append(value)

@@ -67,6 +67,11 @@ def _parser() -> argparse.ArgumentParser:
 
     report = sub.add_parser("report", help="statistics, figures and theory for a results directory")
     report.add_argument("directory")
+    report.add_argument(
+        "--partial",
+        action="store_true",
+        help="report on the verified batches of an incomplete or damaged folder (the header says what)",
+    )
 
     th = sub.add_parser("theory", help="Lemma ss-var's prediction for a scenario with a known graph set")
     th.add_argument("scenario")
@@ -95,8 +100,9 @@ def _scenarios(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> None:
-    from netsim.experiment import Experiment
+    from netsim.experiment import Experiment, check_executor, open_out
 
+    check_executor(args.executor, args.workers, args.address)
     grid = _overrides(args.sweep)
     for key, values in grid.items():
         if not isinstance(values, list):
@@ -107,6 +113,7 @@ def _run(args: argparse.Namespace) -> None:
     exp = Experiment(scenario, runs=args.runs, seed=args.seed, engine=args.engine, grid=grid)
     name = Path(args.scenario).stem
     out = Path(args.out) if args.out else Path("results") / name
+    open_out(out)
     print(f"{name}: {exp.runs} runs × {len(exp.points)} point(s) on the {exp.engine} engine → {out}")
     exp.run(out, executor=args.executor, workers=args.workers, address=args.address, quiet=args.quiet)
     if not args.no_report:
@@ -120,7 +127,7 @@ def _run(args: argparse.Namespace) -> None:
 def _report(args: argparse.Namespace) -> None:
     from analysis.report import write_report
 
-    report = write_report(args.directory)
+    report = write_report(args.directory, partial=args.partial)
     print(report.summary)
     print(f"report: {report.path}")
 

@@ -1,30 +1,36 @@
 """Monte Carlo experiments: runs × a parameter grid, on serial, process or Dask executors, resumable.
 
-Layout of the output directory::
+Layout of the output directory (``netsim.store`` documents the guarantees)::
 
-    manifest.json                         scenario, grid, seed, layout, versions, timing
+    .lock                                 the writer's lock (pid, host)
+    manifest.json                         identity (scenario, grid, seed, layout), versions, status, timing
     point-000/batch-00000/<table>.parquet one file per table and (grid point, run batch)
-    point-000/batch-00000/meta.json       runs, wall time, rows
+    point-000/batch-00000/meta.json       experiment id, runs, rows, each file's size and SHA-256
 
-A batch directory is written under a temporary name and renamed when complete, so a
-crash or SIGKILL loses at most the batches in flight; running the same experiment
-again skips every completed batch. Grid point p draws from the streams keyed
-("point", p) under the experiment seed (the true clocks come from the seed itself, so
-every point shares them); within a point, run r's draws depend only on (seed, p, r)
-and the engine's ``batch_runs`` — never on the executor, the workers or the order.
+One writer at a time holds the folder's lock. A batch directory is written under a
+hidden temporary name and renamed when complete, so a crash or SIGKILL loses at most
+the batches in flight; running the same experiment again verifies every committed
+batch, recomputes what is missing or damaged and skips the rest. Grid point p draws
+from the streams keyed ("point", p) under the experiment seed (the true clocks come
+from the seed itself, so every point shares them); within a point, run r's draws
+depend only on (seed, p, r) and the engine's ``batch_runs`` — never on the executor,
+the workers or the order — so a repaired folder equals an uninterrupted run.
 """
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
 import os
 import platform
-import shutil
 import signal
+import socket
 import sys
+import threading
 import time
+import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,12 +39,22 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from netsim import rng
+from netsim import rng, store
 from netsim.engines import TABLES, Results, run_batch
 from netsim.scenario import Scenario, load_scenario, set_field
 from netsim.validate import ConfigError, check_int
 
-__all__ = ["Experiment", "Interrupted", "Task", "read_table", "read_results", "read_scenario", "EXECUTORS"]
+__all__ = [
+    "Experiment",
+    "Interrupted",
+    "Task",
+    "check_executor",
+    "open_out",
+    "read_table",
+    "read_results",
+    "read_scenario",
+    "EXECUTORS",
+]
 
 EXECUTORS = ("serial", "process", "dask")
 TARGET_TASK_S = 0.25  # work per task: well above Dask's ~1 ms per-task overhead
@@ -47,9 +63,16 @@ TARGET_TASK_S = 0.25  # work per task: well above Dask's ~1 ms per-task overhead
 class Interrupted(Exception):
     """Ctrl-C: the batches in flight were finished (or dropped); re-run to resume."""
 
-    def __init__(self, done: int, total: int) -> None:
-        super().__init__(f"interrupted with {done} of {total} batches done; run the same command to resume")
-        self.done, self.total = done, total
+    def __init__(self, done: int, total: int, landed: int) -> None:
+        if done == total:
+            text = f"interrupted after all {total} batches had landed: the results are complete"
+        else:
+            text = (
+                f"interrupted: {done} of {total} batches are complete ({landed} landed in this session); "
+                "run the same command to resume"
+            )
+        super().__init__(text)
+        self.done, self.total, self.landed = done, total, landed
 
 
 @dataclass(frozen=True)
@@ -90,37 +113,120 @@ def _versions() -> dict[str, str]:
     }
 
 
-def _write_json(path: Path, data: Mapping[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _execute(
-    spec: dict[str, Any], seed: np.random.SeedSequence, engine: str, batch_runs: int, task: Task, out: str
+    spec: dict[str, Any],
+    seed: np.random.SeedSequence,
+    engine: str,
+    batch_runs: int,
+    task: Task,
+    out: str,
+    exp_id: str,
+    watch_pid: int | None = None,
 ) -> tuple[Task, float]:
-    """Run one task and store it atomically (module level: picklable for every executor)."""
+    """Run one task and commit it atomically (module level: picklable for every executor).
+
+    ``watch_pid``: the experiment's process, on this machine; the worker exits if it dies.
+    """
+    if watch_pid is not None:
+        _watch_parent(watch_pid)
     t0 = time.perf_counter()
     scenario = Scenario.from_dict(spec)
     results = run_batch(scenario, task.start, task.stop, seed=seed, engine=engine, batch_runs=batch_runs)
     final = Path(out) / task.name
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
+    tmp = final.with_name(f".{final.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     tmp.mkdir(parents=True)
     rows = {}
     for name, frame in results.tables().items():
         frame.to_parquet(tmp / f"{name}.parquet", index=False)
         rows[name] = len(frame)
     wall = time.perf_counter() - t0
-    meta = {"runs": [task.start, task.stop], "wall_s": wall, "rows": rows, "pid": os.getpid()}
-    _write_json(tmp / "meta.json", meta)
-    os.replace(tmp, final)  # atomic: the batch exists completely or not at all
+    meta = {
+        "experiment": exp_id,
+        "point": task.point,
+        "batch": task.batch,
+        "runs": [task.start, task.stop],
+        "rows": rows,
+        "wall_s": wall,
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+    }
+    store.commit_batch(tmp, final, meta)  # atomic: the batch exists completely or not at all
     return task, wall
 
 
-def _ignore_sigint() -> None:  # pool workers: the parent handles Ctrl-C
+_watched: set[int] = set()
+
+
+def _watch_parent(pid: int, interval_s: float = 0.2) -> None:
+    """Exit this worker process as soon as process ``pid`` is gone (no orphans after kill -9)."""
+    if pid in _watched:
+        return
+    _watched.add(pid)
+    parent = os.getppid()
+
+    def alive() -> bool:
+        if pid == parent:
+            return os.getppid() == pid  # reparented: our parent died
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def watch() -> None:
+        while alive():
+            time.sleep(interval_s)
+        os._exit(70)  # EX_SOFTWARE: nothing to clean up, the temporary batch is discarded by a resume
+
+    threading.Thread(target=watch, name="clocknet-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Pool workers: the parent handles Ctrl-C; die with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _watch_parent(parent_pid)
+
+
+def check_executor(executor: str, workers: int | None, address: str | None) -> None:
+    """Validate the executor options (before anything is printed or written)."""
+    if executor not in EXECUTORS:
+        raise ConfigError(f"executor must be one of {list(EXECUTORS)}, got {executor!r}")
+    if workers is not None:
+        check_int("workers", workers, minimum=1)
+    if address is not None and executor != "dask":
+        raise ConfigError("address is only used with executor = 'dask'")
+
+
+def open_out(out: Path) -> None:
+    """Create ``out`` if needed; refuse what cannot hold results, with one line."""
+    name = _short(out)
+    try:
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"out: {name} exists and is not a folder; choose another --out")
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(
+            f"out: cannot create {name} ({exc.strerror or exc}); choose another --out"
+        ) from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ConfigError(f"out: {name} is not writable; choose another --out")
+
+
+def _short(path: Path, limit: int = 120) -> str:
+    text = str(path)
+    return text if len(text) <= limit else f"{text[:60]}…{text[-40:]} ({len(text)} characters)"
+
+
+def _differences(old: Any, new: Any, path: str = "") -> list[str]:
+    """Dotted paths where two identities differ (the first few)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out: list[str] = []
+        for key in sorted(set(old) | set(new), key=str):
+            out += _differences(old.get(key), new.get(key), f"{path}.{key}" if path else str(key))
+        return out
+    return [] if old == new else [path]
 
 
 def _grid_points(grid: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
@@ -170,6 +276,7 @@ class Experiment:
                 point = set_field(point, field, value)
             self.points.append(load_scenario(point, seed=self.seed))
         self.scenario = base
+        self._identity: dict[str, Any] | None = None
         unit = self.batch_runs if self.engine == "fast" else 1
         if task_runs is None:
             per_unit = max(_estimated_run_s(p, self.engine, self.batch_runs) for p in self.points)
@@ -178,14 +285,19 @@ class Experiment:
         if self.task_runs % unit:
             raise ConfigError(f"task_runs must be a multiple of batch_runs ({unit}) for the fast engine")
         self.tasks = [
-            Task(p, b, start, min(start + self.task_runs, self.runs))
+            Task(p, b, start, stop)
             for p in range(len(self.points))
-            for b, start in enumerate(range(0, self.runs, self.task_runs))
+            for b, (start, stop) in enumerate(store.batch_layout(self.runs, self.task_runs))
         ]
 
     # -- identity, for resuming --------------------------------------------------
     def identity(self) -> dict[str, Any]:
         """What fixes the tables: a directory holds one experiment."""
+        if self._identity is None:
+            self._identity = self._make_identity()
+        return copy.deepcopy(self._identity)
+
+    def _make_identity(self) -> dict[str, Any]:
         try:
             text = json.dumps(
                 {
@@ -208,40 +320,67 @@ class Experiment:
     def point_seed(self, point: int) -> np.random.SeedSequence:
         return rng.seed_sequence(self.seed, "point", point)
 
-    def pending(self, out: Path) -> list[Task]:
-        return [t for t in self.tasks if not (out / t.name / "meta.json").exists()]
+    def pending(self, out: str | Path) -> list[Task]:
+        """Tasks whose batch is missing or damaged in ``out`` (every committed batch is hashed)."""
+        return self._unfinished(Path(out), self.tasks)
+
+    def _unfinished(self, out: Path, tasks: Sequence[Task], deep: bool = True) -> list[Task]:
+        folder = store.Folder(out, {"identity": self.identity(), "labels": self.labels}, deep=deep)
+        return [t for t in tasks if folder.problem(t.point, t.batch) is not None]
+
+    def _new_manifest(self) -> dict[str, Any]:
+        identity = self.identity()
+        return {
+            "identity": identity,
+            "experiment_id": store.experiment_id(identity),
+            "labels": self.labels,
+            "batches_per_point": len(self.tasks) // max(len(self.points), 1),
+            "versions": _versions(),
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "timing": {"sessions": []},
+        }
 
     def _prepare(self, out: Path) -> dict[str, Any]:
-        out.mkdir(parents=True, exist_ok=True)
-        manifest_path = out / "manifest.json"
+        """Under the lock: the manifest (checked, or rebuilt), stale temporaries removed."""
+        manifest_path = out / store.MANIFEST
         identity = self.identity()
-        if manifest_path.exists():
-            try:
-                old = json.loads(manifest_path.read_text(encoding="utf-8"))
-            except json.JSONDecodeError:
+        exp_id = store.experiment_id(identity)
+        try:
+            manifest = store.Folder.open(out).manifest
+        except ConfigError:
+            manifest = None
+        if manifest is not None:
+            if manifest.get("identity") != identity:
+                diff = _differences(manifest.get("identity", {}), identity)
+                shown = ", ".join(diff[:3]) + (f" and {len(diff) - 3} more" if len(diff) > 3 else "")
                 raise ConfigError(
-                    f"{manifest_path} is not valid JSON; remove it or choose another --out"
-                ) from None
-            if old.get("identity") != identity:
-                diff = sorted(k for k in identity if old.get("identity", {}).get(k) != identity[k])
-                raise ConfigError(
-                    f"{out} holds a different experiment (differs in {', '.join(diff)}); choose another --out"
+                    f"{out} holds a different experiment (differs in {shown}); choose another --out"
                 )
-            manifest = old
         else:
-            if any(out.iterdir()):
-                raise ConfigError(f"{out} is not empty and has no manifest.json; choose another --out")
-            manifest = {
-                "identity": identity,
-                "labels": self.labels,
-                "versions": _versions(),
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                "timing": {"sessions": []},
-            }
-        for stale in out.glob("point-*/.batch-*.tmp"):  # left by a killed run
-            shutil.rmtree(stale, ignore_errors=True)
+            others = [p for p in out.iterdir() if p.name != store.LOCK_NAME and not p.name.startswith(".")]
+            if manifest_path.exists() or others:
+                # a damaged or missing manifest is rebuilt only if every batch here is ours
+                for meta in out.glob("point-*/batch-*/meta.json"):
+                    try:
+                        mine = json.loads(meta.read_text(encoding="utf-8")).get("experiment") == exp_id
+                    except (OSError, ValueError, AttributeError):
+                        mine = True  # a damaged meta: its batch is recomputed
+                    if not mine:
+                        raise ConfigError(
+                            f"{out} holds batches of another experiment ({meta.parent.relative_to(out)}) "
+                            "and no valid manifest.json; choose another --out"
+                        )
+                unknown = [p for p in others if p.name != store.MANIFEST and not p.name.startswith("point-")]
+                if unknown:
+                    raise ConfigError(
+                        f"{out} is not empty and has no manifest.json ({unknown[0].name}); "
+                        "choose another --out"
+                    )
+            manifest = self._new_manifest()
+        store.remove_stale(out, locked=True)  # left by a killed writer; we hold the lock
         manifest["status"] = "running"
-        _write_json(manifest_path, manifest)
+        manifest["writer"] = {"pid": os.getpid(), "host": socket.gethostname()}
+        store.write_json(manifest_path, manifest)
         return manifest
 
     # -- running ---------------------------------------------------------------
@@ -254,26 +393,35 @@ class Experiment:
         address: str | None = None,
         quiet: bool = False,
     ) -> Path:
-        """Run every pending task into ``out``; returns ``out``. Raises ``Interrupted`` on Ctrl-C."""
-        if executor not in EXECUTORS:
-            raise ConfigError(f"executor must be one of {list(EXECUTORS)}, got {executor!r}")
-        if workers is not None:
-            check_int("workers", workers, minimum=1)
-        if address is not None and executor != "dask":
-            raise ConfigError("address is only used with executor = 'dask'")
+        """Run every pending task into ``out``; returns ``out``. Raises ``Interrupted`` on Ctrl-C.
+
+        ``out`` is locked for the duration: a second writer is refused with a ``ConfigError``.
+        """
+        check_executor(executor, workers, address)
         out = Path(out)
+        open_out(out)
+        with store.Lock(out):
+            return self._run_locked(out, executor, workers, address, quiet)
+
+    def _run_locked(
+        self, out: Path, executor: str, workers: int | None, address: str | None, quiet: bool
+    ) -> Path:
         manifest = self._prepare(out)
         todo = self.pending(out)
         t0 = time.perf_counter()
-        done_runs = sum(t.stop - t.start for t in self.tasks) - sum(t.stop - t.start for t in todo)
-        bar = _progress(sum(t.stop - t.start for t in self.tasks), done_runs, quiet)
+        total = sum(t.stop - t.start for t in self.tasks)
+        bar = _progress(total, total - sum(t.stop - t.start for t in todo), quiet)
         walls: list[float] = []
+        status = "failed"
         try:
             for task, wall in self._dispatch(todo, out, executor, workers, address):
                 walls.append(wall)
                 bar.update(task.stop - task.start)
+            status = "done"
         except KeyboardInterrupt:
-            raise Interrupted(len(self.tasks) - len(self.pending(out)), len(self.tasks)) from None
+            status = "interrupted"
+            left = len(self._unfinished(out, todo, deep=False))
+            raise Interrupted(len(self.tasks) - left, len(self.tasks), len(todo) - left) from None
         finally:
             bar.close()
             session = {
@@ -284,14 +432,19 @@ class Experiment:
                 "task_s": sum(walls),
             }
             manifest["timing"]["sessions"].append(session)
-            manifest["status"] = "complete" if not self.pending(out) else "incomplete"
-            _write_json(out / "manifest.json", manifest)
+            complete = not self._unfinished(out, todo, deep=False)  # the rest verified at the start
+            manifest["status"] = "complete" if complete else ("incomplete" if status == "done" else status)
+            manifest.pop("writer", None)
+            store.write_json(out / store.MANIFEST, manifest)
         return out
 
     def _dispatch(
         self, todo: list[Task], out: Path, executor: str, workers: int | None, address: str | None
     ) -> Iterator[tuple[Task, float]]:
         specs = [p.to_dict(resolved=True) for p in self.points]  # once per point, not per task
+        exp_id = store.experiment_id(self.identity())
+        local = executor != "dask" or address is None  # workers on this machine watch this process
+        watch = os.getpid() if local and executor == "dask" else None  # pool workers watch via their init
         args = [
             (
                 specs[t.point],
@@ -300,6 +453,8 @@ class Experiment:
                 self.batch_runs,
                 t,
                 str(out),
+                exp_id,
+                watch,
             )
             for t in todo
         ]
@@ -321,7 +476,8 @@ def _process_pool(args: list[tuple[Any, ...]], workers: int) -> Iterator[tuple[T
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(args)),
         mp_context=multiprocessing.get_context("spawn"),
-        initializer=_ignore_sigint,
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
     )
     try:
         futures = [pool.submit(_execute, *a) for a in args]
@@ -381,31 +537,40 @@ def _progress(total: int, initial: int, quiet: bool) -> Any:
 
 
 # -- reading results back ------------------------------------------------------------
-def read_table(out: str | Path, table: str = "estimates", point: int = 0) -> pd.DataFrame:
-    """One table of one grid point, all completed batches, in run order."""
+def read_table(
+    out: str | Path, table: str = "estimates", point: int = 0, *, partial: bool = False
+) -> pd.DataFrame:
+    """One table of one grid point, all batches verified, in run order.
+
+    A missing or damaged batch raises ``ConfigError`` naming it; ``partial=True`` reads the
+    verified batches only.
+    """
     if table not in TABLES:
         raise ConfigError(f"table must be one of {list(TABLES)}, got {table!r}")
-    files = sorted(Path(out).glob(f"point-{point:03d}/batch-*/{table}.parquet"))
+    return _concat(store.Folder.open(out).files(table, point, partial=partial), out, point)
+
+
+def _concat(files: list[Path], out: str | Path, point: int) -> pd.DataFrame:
     if not files:
-        raise ConfigError(f"{out}: no completed batches for point {point}")
+        raise ConfigError(f"{out}: no complete batches for point {point}")
     frames = [pd.read_parquet(f) for f in files]
     return pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
 
 
+def _scenario(folder: store.Folder, point: int) -> Scenario:
+    spec = folder.manifest["identity"]["scenario"]
+    for field, value in folder.manifest["labels"][folder._point(point)].items():
+        spec = set_field(spec, field, value)
+    return load_scenario(spec, seed=folder.manifest["identity"]["seed"])
+
+
 def read_scenario(out: str | Path, point: int = 0) -> Scenario:
     """The scenario of grid point ``point``, rebuilt from the manifest."""
-    path = Path(out) / "manifest.json"
-    if not path.is_file():
-        raise ConfigError(f"{out} has no manifest.json: not an experiment directory")
-    manifest = json.loads(path.read_text(encoding="utf-8"))
-    spec = manifest["identity"]["scenario"]
-    for field, value in manifest["labels"][point].items():
-        spec = set_field(spec, field, value)
-    return load_scenario(spec, seed=manifest["identity"]["seed"])
+    return _scenario(store.Folder.open(out), point)
 
 
-def read_results(out: str | Path, point: int = 0) -> Results:
-    """All four tables of a grid point as ``Results``."""
-    manifest = json.loads((Path(out) / "manifest.json").read_text(encoding="utf-8"))
-    tables = {name: read_table(out, name, point) for name in TABLES}
-    return Results(read_scenario(out, point), manifest["identity"]["engine"], **tables)
+def read_results(out: str | Path, point: int = 0, *, partial: bool = False) -> Results:
+    """All four tables of a grid point as ``Results`` (verified as ``read_table``)."""
+    folder = store.Folder.open(out)
+    tables = {name: _concat(folder.files(name, point, partial=partial), out, point) for name in TABLES}
+    return Results(_scenario(folder, point), folder.manifest["identity"]["engine"], **tables)

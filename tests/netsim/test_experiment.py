@@ -114,9 +114,9 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, monkeypatch) -> None:
 
     monkeypatch.setattr(experiment, "_execute", flaky)
     exp = Experiment(SMALL, task_runs=50)
-    with pytest.raises(Interrupted, match="2 of 6 batches done"):
+    with pytest.raises(Interrupted, match=r"2 of 6 batches are complete \(2 landed in this session\)"):
         exp.run(tmp_path / "c", quiet=True)
-    assert json.loads((tmp_path / "c" / "manifest.json").read_text())["status"] == "incomplete"
+    assert json.loads((tmp_path / "c" / "manifest.json").read_text())["status"] == "interrupted"
     monkeypatch.setattr(experiment, "_execute", real)
     exp.run(tmp_path / "c", quiet=True)
     assert_same(

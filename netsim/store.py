@@ -1,0 +1,373 @@
+"""The results store: one writer per folder, readers that see verified, committed batches only.
+
+A results folder (``clocknet run --out``) holds ``manifest.json`` (the experiment's
+identity and layout) and, per grid point p and run batch b, a committed batch
+``point-ppp/batch-bbbbb/`` with one Parquet file per table and a ``meta.json``
+recording the experiment id, the runs, the rows per table and each file's size and
+SHA-256. Batches are written under a hidden temporary name (``.batch-….tmp``) and
+renamed when complete; readers never look at hidden entries.
+
+Guarantees:
+
+* **One writer**: ``Lock`` holds an exclusive ``flock`` on ``<out>/.lock`` (released
+  by the kernel when the holder dies, so a killed run never blocks its resume); a
+  second writer is refused at once, naming the holder's pid and host.
+* **Verified reads**: ``Folder.files`` returns a table's files for the batches the
+  layout expects, each checked against its meta (present, same experiment, same
+  runs, sizes and hashes); a missing or damaged batch is refused with a one-line
+  ``ConfigError`` naming it and what is wrong, unless ``partial`` is asked for.
+* **Honest status**: ``Folder.status`` is "complete" only when every expected batch
+  verifies; a manifest left "running" by a writer that no longer holds the lock
+  reads as "interrupted".
+
+This module is part of the kernel: stdlib and pyarrow only, no SimPy, no scenario.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import socket
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from netsim.validate import ConfigError
+
+__all__ = [
+    "Lock",
+    "Folder",
+    "Problem",
+    "batch_name",
+    "batch_layout",
+    "experiment_id",
+    "file_digest",
+    "holder",
+    "write_json",
+    "commit_batch",
+    "remove_stale",
+]
+
+LOCK_NAME = ".lock"
+MANIFEST = "manifest.json"
+META = "meta.json"
+_CHUNK = 1 << 20
+
+
+def batch_name(point: int, batch: int) -> str:
+    return f"point-{point:03d}/batch-{batch:05d}"
+
+
+def batch_layout(runs: int, task_runs: int) -> list[tuple[int, int]]:
+    """The run ranges [start, stop) of a point's batches."""
+    return [(start, min(start + task_runs, runs)) for start in range(0, runs, task_runs)]
+
+
+def experiment_id(identity: Mapping[str, Any]) -> str:
+    """SHA-256 of the identity's canonical JSON: the tag every batch of one experiment carries."""
+    text = json.dumps(identity, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def file_digest(path: Path) -> dict[str, Any]:
+    """Size (bytes) and SHA-256 of a file."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        while chunk := f.read(_CHUNK):
+            h.update(chunk)
+    return {"bytes": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def write_json(path: Path, data: Mapping[str, Any]) -> None:
+    """Write JSON atomically (temporary file, fsync, rename)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with tmp.open("w", encoding="utf-8") as f:
+        f.write(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _read_json(path: Path) -> Any:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+# -- the writer's lock ---------------------------------------------------------------
+def _describe(info: Mapping[str, Any] | None) -> str:
+    if not info:
+        return "another process"
+    return f"pid {info.get('pid', '?')} on {info.get('host', '?')} (since {info.get('since', '?')})"
+
+
+def _try_flock(f: IO[Any], exclusive: bool) -> bool:
+    try:
+        fcntl.flock(f.fileno(), (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True
+
+
+def _lock_info(path: Path) -> dict[str, Any] | None:
+    try:
+        info = _read_json(path)
+    except (OSError, ValueError):
+        return None
+    return info if isinstance(info, dict) else None
+
+
+def holder(out: str | Path) -> dict[str, Any] | None:
+    """The live writer of ``out`` (pid, host, since), or None if no process holds its lock."""
+    path = Path(out) / LOCK_NAME
+    try:
+        f = path.open("rb")
+    except OSError:
+        return None
+    with f:
+        if _try_flock(f, exclusive=False):
+            return None  # the kernel released it: no live writer
+        return _lock_info(path) or {}
+
+
+class Lock:
+    """An exclusive writer's lock on a results folder (``with Lock(out): …``)."""
+
+    def __init__(self, out: str | Path) -> None:
+        self.path = Path(out) / LOCK_NAME
+        self._file: IO[Any] | None = None
+
+    def acquire(self) -> None:
+        try:
+            f = self.path.open("a+")
+        except OSError as exc:
+            raise ConfigError(
+                f"out: cannot write {self.path} ({exc.strerror or exc}); choose another --out"
+            ) from None
+        if not _try_flock(f, exclusive=True):
+            f.close()
+            raise ConfigError(
+                f"out: {self.path.parent} is being written by {_describe(_lock_info(self.path))}; "
+                "wait for it to finish or choose another --out"
+            )
+        f.seek(0)
+        f.truncate()
+        since = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": since}))
+        f.flush()
+        self._file = f
+
+    def release(self) -> None:
+        if self._file is not None:
+            fcntl.flock(self._file.fileno(), fcntl.LOCK_UN)
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> Lock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+# -- committing a batch --------------------------------------------------------------
+def commit_batch(tmp: Path, final: Path, meta: dict[str, Any]) -> None:
+    """Hash the files in ``tmp``, write its meta.json and rename it to ``final`` atomically.
+
+    If ``final`` already holds a batch (a retried task, or a damaged batch being
+    repaired) it is replaced, unless it verifies identically, in which case ``tmp``
+    is discarded.
+    """
+    meta = {**meta, "files": {p.name: file_digest(p) for p in sorted(tmp.glob("*.parquet"))}}
+    write_json(tmp / META, meta)
+    if final.exists():
+        intact = _check_batch(final, tuple(meta["runs"]), meta["experiment"], deep=True) is None
+        if intact and _read_json(final / META).get("files") == meta["files"]:
+            shutil.rmtree(tmp, ignore_errors=True)  # a retried task: the batch is already there
+            return
+        trash = final.with_name(f".{final.name}.{os.getpid()}.old.tmp")
+        os.replace(final, trash)
+        shutil.rmtree(trash, ignore_errors=True)
+    os.replace(tmp, final)
+
+
+# -- reading -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Problem:
+    """What is wrong with one expected batch."""
+
+    name: str  # point-ppp/batch-bbbbb
+    reason: str  # missing | meta.json missing | <file> truncated | … hash mismatch | foreign …
+
+    def __str__(self) -> str:
+        return f"{self.name}: {self.reason}"
+
+
+def _check_batch(path: Path, runs: tuple[int, int], exp_id: str, deep: bool) -> str | None:
+    """The first thing wrong with the batch at ``path``, or None if it verifies."""
+    if not path.is_dir():
+        return "missing"
+    try:
+        meta = _read_json(path / META)
+    except FileNotFoundError:
+        return "meta.json missing"
+    except (OSError, ValueError):
+        return "meta.json damaged"
+    if not isinstance(meta, dict) or not isinstance(meta.get("files"), dict):
+        return "meta.json damaged"
+    if meta.get("experiment") != exp_id:
+        return "foreign (written by another experiment)"
+    if list(meta.get("runs", [])) != list(runs):
+        return f"foreign (holds runs {meta.get('runs')}, expected {list(runs)})"
+    for name, want in sorted(meta["files"].items()):
+        f = path / name
+        try:
+            size = f.stat().st_size
+        except OSError:
+            return f"{name} missing"
+        if size != want.get("bytes"):
+            how = "truncated" if size < want.get("bytes", 0) else "altered"
+            return f"{name} {how} ({size} of {want.get('bytes')} bytes)"
+        if deep and file_digest(f)["sha256"] != want.get("sha256"):
+            return f"{name} damaged (SHA-256 mismatch)"
+    return None
+
+
+@dataclass
+class Folder:
+    """A results folder opened for reading: its manifest, layout and batch verification."""
+
+    out: Path
+    manifest: dict[str, Any]
+    deep: bool = True
+    _checked: dict[str, str | None] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def open(cls, out: str | Path, *, deep: bool = True) -> Folder:
+        """Read ``out/manifest.json``; a missing or damaged manifest is a ``ConfigError``."""
+        out = Path(out)
+        path = out / MANIFEST
+        if not path.is_file():
+            raise ConfigError(f"{out} has no manifest.json: not an experiment directory")
+        try:
+            manifest = _read_json(path)
+            ident = manifest["identity"]
+            int(ident["runs"]), int(ident["task_runs"]), len(manifest["labels"])
+        except (OSError, ValueError, KeyError, TypeError):
+            raise ConfigError(
+                f"{path} is damaged (not a clocknet manifest); re-run the experiment with the same "
+                "command to rebuild it"
+            ) from None
+        return cls(out, manifest, deep)
+
+    @property
+    def identity(self) -> dict[str, Any]:
+        return dict(self.manifest["identity"])
+
+    @property
+    def experiment_id(self) -> str:
+        return str(self.manifest.get("experiment_id") or experiment_id(self.identity))
+
+    @property
+    def n_points(self) -> int:
+        return len(self.manifest["labels"])
+
+    @property
+    def layout(self) -> list[tuple[int, int]]:
+        ident = self.identity
+        return batch_layout(int(ident["runs"]), int(ident["task_runs"]))
+
+    def problem(self, point: int, batch: int) -> str | None:
+        """What is wrong with batch ``batch`` of ``point`` (None: it verifies); cached."""
+        name = batch_name(point, batch)
+        if name not in self._checked:
+            path = self.out / name
+            self._checked[name] = _check_batch(path, self.layout[batch], self.experiment_id, self.deep)
+        return self._checked[name]
+
+    def problems(self, point: int | None = None) -> list[Problem]:
+        """Every expected batch (of ``point``, or all) that is missing or damaged."""
+        points = range(self.n_points) if point is None else [self._point(point)]
+        return [
+            Problem(batch_name(p, b), reason)
+            for p in points
+            for b in range(len(self.layout))
+            if (reason := self.problem(p, b)) is not None
+        ]
+
+    def _point(self, point: int) -> int:
+        if isinstance(point, bool) or not isinstance(point, int) or not 0 <= point < self.n_points:
+            raise ConfigError(f"point must be an integer in 0..{self.n_points - 1}, got {point!r}")
+        return point
+
+    def runs_present(self, point: int) -> int:
+        """How many runs of ``point`` are in verified batches."""
+        return sum(
+            stop - start for b, (start, stop) in enumerate(self.layout) if self.problem(point, b) is None
+        )
+
+    def refusal(self, problems: Sequence[Problem]) -> ConfigError:
+        head = f"{self.out}: batch {problems[0]}"
+        more = f" (and {len(problems) - 1} more batches missing or damaged)" if len(problems) > 1 else ""
+        return ConfigError(
+            f"{head}{more}; run the same `clocknet run` command to repair it, "
+            "or ask for a partial result (--partial)"
+        )
+
+    def files(self, table: str, point: int = 0, *, partial: bool = False) -> list[Path]:
+        """The Parquet files of ``table`` for ``point``'s verified batches, in run order.
+
+        A missing or damaged batch raises a ``ConfigError`` naming it, unless ``partial``.
+        """
+        point = self._point(point)
+        bad = self.problems(point)
+        if bad and not partial:
+            raise self.refusal(bad)
+        skip = {p.name for p in bad}
+        names = [batch_name(point, b) for b in range(len(self.layout))]
+        return [self.out / n / f"{table}.parquet" for n in names if n not in skip]
+
+    def status(self) -> str:
+        """complete | running (pid … on …) | interrupted | incomplete, from the batches and the lock."""
+        if not self.problems():
+            return "complete"
+        live = holder(self.out)
+        if live is not None:
+            return f"running ({_describe(live)})"
+        if self.manifest.get("status") == "running":
+            return "interrupted (its writer was killed)"
+        return "interrupted" if self.manifest.get("status") == "interrupted" else "incomplete"
+
+
+def stale_temporaries(out: Path) -> list[Path]:
+    """Hidden temporary entries a killed writer left (only safe to remove under the lock)."""
+    return sorted([*out.glob("point-*/.*.tmp"), *out.glob(".*.tmp")])
+
+
+def remove_stale(out: str | Path, *, locked: bool = False) -> int:
+    """Remove a killed writer's temporaries; without ``locked``, only if no writer is live.
+
+    Returns how many entries were removed.
+    """
+    out = Path(out)
+    if not locked:
+        lock = Lock(out)
+        try:
+            lock.acquire()
+        except ConfigError:
+            return 0  # a live writer: its temporaries are in use
+        try:
+            return remove_stale(out, locked=True)
+        finally:
+            lock.release()
+    stale = stale_temporaries(out)
+    for entry in stale:
+        if entry.is_dir():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+    return len(stale)
