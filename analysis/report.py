@@ -123,8 +123,7 @@ def _point_report(
                 if steady is not None:
                     summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
                 if q == QUANTITIES[0] and steady is not None:
-                    verdict = "converges in mean square" if steady.converges else "does NOT converge"
-                    doc.headline(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: the error {verdict}.")
+                    doc.headline(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: {steady.message}.")
             for u in nodes:
                 name = fig_dir / f"fig3-{tag}-{q}-node{u}.png"
                 plots.plot_moments(table, u, q, transient=curve, steady=steady, path=name)

@@ -7,7 +7,8 @@ Noise: one ε per undirected edge of the union graph (u < v, in ``edges`` order)
 ε_e = ε_uv = −ε_vu, where ζ_uv = x_u − x_v + ε_uv. Inputs give its mean γ (a number
 or one per edge) and either per-edge variances (a number or one per edge) or the
 full (m, m) covariance Σ; the lemma's Γ = E[ε εᵀ] = Σ + γγᵀ. ε(k) is white and
-independent of θ and of e(0).
+independent of θ and of e(0). γ and Σ must be finite real numbers (strings, bools and
+NaN/inf are refused), and a result that overflows float64 is refused, never reported.
 
 Weights (the paper's W, W_uv = w_vu): ``None``/"unit", "inverse_variance", a rule
 ``(u, v, variance) -> w_vu`` (as in ``protocols.relative``; then w_uu is the mean of u's
@@ -20,6 +21,11 @@ Q_j ← Σ_i p_ij (J_i Q_i J_iᵀ + π_i(k) B_i Γ B_iᵀ + J_i q_i γᵀ B_iᵀ
 μ = Σ q_j and Q = Σ Q_j. The steady state solves (I − 𝒞_b) q = ψ and
 (I − 𝒟_b) φ̂(Q) = φ̂(R(q)): densely (Kronecker form, small cases) or matrix-free
 (GMRES on the coupled operator, never forming the (N n_b²)-square 𝒟_b).
+
+Hypotheses (``Conditions``): the lemma needs a homogeneous ergodic chain (irreducible and
+aperiodic: with a periodic chain π(k) oscillates and so may μ(k), Q(k)); the theorem and
+Lemma ``rho_of_D`` add p_ii > 0, under which ρ(𝒟_b) < 1 iff the union graph is connected.
+``SteadyState.verdict`` says whether the lemma applies and what it concludes.
 """
 
 from __future__ import annotations
@@ -27,13 +33,21 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs, gmres
 
-from mobility.markov import check_transition, components, is_irreducible, stationary_distribution
+from mobility.markov import (
+    TheoremWarning,
+    check_transition,
+    components,
+    is_irreducible,
+    stationary_distribution,
+)
 from netsim.topology import canonical_edges
 from netsim.validate import ConfigError, check_int
 from protocols.relative import WEIGHTS
@@ -43,6 +57,7 @@ __all__ = [
     "Conditions",
     "SteadyState",
     "Transient",
+    "Verdict",
     "build",
     "from_scenario",
     "initial_conditions",
@@ -68,11 +83,29 @@ def cut_off_nodes(n_nodes: int, graphs: Sequence[np.ndarray], references: Sequen
 
 @dataclass(frozen=True)
 class Conditions:
-    """The paper's theorem hypotheses: ergodic chain, p_ii > 0, connected union graph."""
+    """The paper's hypotheses on the chain and the graphs, as checked.
 
-    ergodic: bool
-    positive_diagonal: bool
-    cut_off: tuple[int, ...]
+    Lemma ``ss-var``: "an underlying homogeneous and ergodic Markov chain" (irreducible and
+    aperiodic); Theorem ``ms-convergence-timevarying`` and Lemma ``rho_of_D`` add
+    "p_ii > 0 for i = 1, …, N" and give ρ(𝒟_b) < 1 iff the union graph is connected.
+    """
+
+    period: int | None  # gcd of the chain's cycle lengths (1: aperiodic); None if reducible
+    zero_diagonal: tuple[int, ...]  # states with p_ii = 0
+    cut_off: tuple[int, ...]  # nodes with no union-graph path to a reference
+
+    @property
+    def irreducible(self) -> bool:
+        return self.period is not None
+
+    @property
+    def ergodic(self) -> bool:
+        """Irreducible and aperiodic: Lemma ss-var's hypothesis."""
+        return self.period == 1
+
+    @property
+    def positive_diagonal(self) -> bool:
+        return not self.zero_diagonal
 
     @property
     def union_connected(self) -> bool:
@@ -80,30 +113,53 @@ class Conditions:
 
     @property
     def holds(self) -> bool:
-        return self.ergodic and self.positive_diagonal and self.union_connected
+        """All of the theorem's hypotheses."""
+        return not self.failed
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """One phrase per failed hypothesis."""
+        out = []
+        if self.period is None:
+            out.append("the chain is reducible, so not ergodic")
+        elif self.period > 1:
+            out.append(f"the chain is periodic (period {self.period}), so not ergodic")
+        if self.zero_diagonal:
+            out.append(f"p_ii = 0 for states {list(self.zero_diagonal)}")
+        if self.cut_off:
+            out.append(f"nodes {list(self.cut_off)} have no union-graph path to a reference")
+        return tuple(out)
 
 
-def _ergodic(P: np.ndarray) -> bool:
-    """Irreducible and aperiodic (primitive): P^k > 0 for k = (N−1)² + 1 (Wielandt)."""
-    A = (P > 0).astype(float)
-    N = len(P)
-    M = np.eye(N)
-    base, k = A, (N - 1) ** 2 + 1
-    while k:  # boolean matrix power by squaring
-        if k & 1:
-            M = np.minimum(M @ base, 1.0)
-        base = np.minimum(base @ base, 1.0)
-        k >>= 1
-    return bool((M > 0).all())
+def _period(P: np.ndarray) -> int | None:
+    """The chain's period, gcd over arcs i→j of d(i) + 1 − d(j) (d: BFS depth from state 0)."""
+    if not is_irreducible(P):
+        return None
+    d = shortest_path(csr_matrix(P > 0), unweighted=True, indices=0).astype(np.int64)
+    i, j = np.nonzero(P > 0)
+    return int(np.gcd.reduce(d[i] + 1 - d[j]))
+
+
+def _conditions(P: np.ndarray, graphs: Sequence[np.ndarray], references: Sequence[int], n: int) -> Conditions:
+    """Check the hypotheses; warn (``TheoremWarning``) when p_ii = 0 somewhere."""
+    zero = tuple(np.flatnonzero(np.diag(P) == 0).tolist())
+    if zero:  # the text of mobility.markov's warning, so the command line shows it once
+        warnings.warn(
+            f"transition: p_ii = 0 for states {list(zero)}; the paper's theorem assumes p_ii > 0",
+            TheoremWarning,
+            stacklevel=3,
+        )
+    return Conditions(_period(P), zero, tuple(cut_off_nodes(n, graphs, references)))
 
 
 def conditions(graphs: Sequence[Any], transition: Any, references: Sequence[int], n_nodes: int) -> Conditions:
-    """Check the theorem's hypotheses (Lemma ``rho_of_D``: then ρ(𝒟_b) < 1 iff the union is connected)."""
+    """Check the theorem's hypotheses (Lemma ``rho_of_D``: then ρ(𝒟_b) < 1 iff the union is connected).
+
+    Warns (``TheoremWarning``) naming the states with p_ii = 0.
+    """
     P = check_transition(transition)
     edges = [canonical_edges(g, n_nodes, name=f"graphs[{i}]") for i, g in enumerate(graphs)]
-    return Conditions(
-        _ergodic(P), bool((np.diag(P) > 0).all()), tuple(cut_off_nodes(n_nodes, edges, references))
-    )
+    return _conditions(P, edges, references, n_nodes)
 
 
 @dataclass(frozen=True)
@@ -205,6 +261,17 @@ class JumpLinearSystem:
         return _transient(self, iterations, initial_mean, initial_correlation, initial_distribution)
 
 
+def _numbers(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float array of real, finite numbers (no strings, no bools)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise ConfigError(f"{name} must be numbers, got {value!r:.60}")
+    arr = arr.astype(float)
+    if not np.isfinite(arr).all():
+        raise ConfigError(f"{name} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
+    return arr
+
+
 def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
     """A number, a sequence with one value per union edge, or a mapping {(u, v): value}."""
     m = len(edges)
@@ -215,9 +282,12 @@ def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
             u, v = sorted(key)
             if (u, v) not in index:
                 raise ConfigError(f"{name}[{key}] is not an edge of the union graph")
+            x = _numbers(f"{name}[{key}]", x)
+            if x.ndim:
+                raise ConfigError(f"{name}[{key}] must be a number, got shape {x.shape}")
             out[index[(u, v)]] = x
         return out
-    arr = np.asarray(value, dtype=float)
+    arr = _numbers(name, value)
     if arr.ndim == 0:
         return np.full(m, float(arr))
     if arr.shape != (m,):
@@ -227,7 +297,7 @@ def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
 
 def _covariance(noise_var: Any, edges: np.ndarray) -> np.ndarray:
     m = len(edges)
-    arr = None if isinstance(noise_var, Mapping) else np.asarray(noise_var, dtype=float)
+    arr = None if isinstance(noise_var, Mapping) else _numbers("noise_var", noise_var)
     if arr is not None and arr.ndim == 2:
         if arr.shape != (m, m):
             raise ConfigError(f"noise_var as a covariance must be ({m}, {m}), got {arr.shape}")
@@ -235,7 +305,7 @@ def _covariance(noise_var: Any, edges: np.ndarray) -> np.ndarray:
             raise ConfigError("noise_var as a covariance must be symmetric positive semi-definite")
         return arr
     var = _per_edge("noise_var", noise_var, edges)
-    if (var < 0).any() or not np.isfinite(var).all():
+    if (var < 0).any():
         raise ConfigError("noise_var must be finite and >= 0")
     return np.diag(var)
 
@@ -303,7 +373,10 @@ def build(
     m = len(union)
     gamma = _per_edge("noise_mean", noise_mean, union)
     Sigma = _covariance(noise_var, union)
-    Gamma = Sigma + np.outer(gamma, gamma)
+    with np.errstate(over="ignore", invalid="ignore"):
+        Gamma = Sigma + np.outer(gamma, gamma)
+    if not np.isfinite(Gamma).all():
+        raise ConfigError("noise_mean, noise_var: E[ε εᵀ] = Σ + γγᵀ overflows float64")
     var = np.ones((n, n))
     var[union[:, 0], union[:, 1]] = var[union[:, 1], union[:, 0]] = np.diag(Sigma)
     W = _weights(weights, n, G, var)
@@ -425,12 +498,24 @@ def _method(system: JumpLinearSystem, method: str) -> str:
 
 
 # -- steady state ------------------------------------------------------------------
+Verdict = Literal["converges", "does not converge", "theorem does not apply"]
+
+
 @dataclass(frozen=True)
 class SteadyState:
     """Lemma ``ss-var``: limits of the error mean μ and correlation Q over V_b.
 
-    ``converges`` is False when ρ(𝒟_b) ≥ 1; then ``cut_off`` names the nodes with no
-    union-graph path to a reference (their entries are NaN; the rest are still exact).
+    ``verdict`` (and ``message``, its one-line statement):
+
+    * "converges": the chain is ergodic and ρ(𝒟_b) < 1; ``mean``, ``correlation`` are the limits.
+    * "does not converge": the chain is ergodic and ρ(𝒟_b) ≥ 1; ``cut_off`` names the nodes
+      with no union-graph path to a reference (their entries are NaN; the rest are exact limits).
+    * "theorem does not apply": the chain is periodic, so θ(k) has no limit law and μ(k), Q(k)
+      may oscillate; ``mean`` and ``correlation`` are all NaN (see ``transient``), ρ is still given.
+
+    ``converges`` is True only for the first. (A reducible chain raises: no unique π.)
+    p_ii = 0 does not change the verdict (the lemma needs only ergodicity and ρ(𝒟_b) < 1,
+    which is computed) but warns, as it breaks the theorem's hypothesis.
     """
 
     rho: float
@@ -440,6 +525,9 @@ class SteadyState:
     cut_off: tuple[int, ...]
     method: str
     residual: float
+    verdict: Verdict
+    message: str
+    conditions: Conditions
 
     @property
     def variance(self) -> pd.Series:
@@ -449,6 +537,18 @@ class SteadyState:
     @property
     def std(self) -> pd.Series:
         return np.sqrt(self.variance.clip(lower=0))
+
+
+def _verdict(cond: Conditions, rho: float) -> tuple[Verdict, str]:
+    if not cond.ergodic:  # the chain's failure comes first in ``failed``
+        return "theorem does not apply", (
+            f"the theorem does not apply: {cond.failed[0]}; μ(k), Q(k) may oscillate with θ(k), "
+            "so no limit is given (see transient())"
+        )
+    if rho < 1:
+        return "converges", "the error converges in mean square (Lemma ss-var: ergodic chain, ρ(𝒟_b) < 1)"
+    cut = f"; nodes cut off from every reference: {list(cond.cut_off)}" if cond.cut_off else ""
+    return "does not converge", f"the error does NOT converge in mean square: ρ(𝒟_b) = {rho:.6g} ≥ 1{cut}"
 
 
 def _solve(
@@ -475,34 +575,55 @@ def _solve(
     return x, res
 
 
+def _finite(name: str, x: np.ndarray, cause: str = "noise_mean or noise_var is too large") -> np.ndarray:
+    """``x``, or a ConfigError when an entry overflowed to ±inf or NaN."""
+    if not np.isfinite(x).all():
+        raise ConfigError(f"{name} overflows float64: {cause}")
+    return x
+
+
 def _steady_state(system: JumpLinearSystem, method: str = "auto") -> SteadyState:
     method = _method(system, method)
     index = pd.Index(system.nodes, name="node")
-    cut = tuple(cut_off_nodes(system.n_nodes, system.graphs, system.references))
     P = system.P
     if not is_irreducible(P):
         raise ConfigError(
             "transition: the chain is reducible, so the steady state depends on the initial mode; "
             "use transient() with an initial distribution"
         )
+    cond = _conditions(P, system.graphs, system.references, system.n_nodes)
+    cut = cond.cut_off
     pi = system.pi
     sub = system.subsystem(np.setdiff1d(system.nodes, cut)) if cut else system
     rho_sub = spectral_radius(sub, method)  # < 1 iff the reached nodes converge
     rho = 1.0 if cut else rho_sub
+    verdict, message = _verdict(cond, rho)
     mean = np.full(system.n_b, np.nan)
     Q = np.full((system.n_b, system.n_b), np.nan)
     residual = np.nan
-    if rho_sub < 1 and sub.n_b:
+    if rho_sub < 1 and sub.n_b and cond.ergodic:
         dense = method == "dense"
-        q, r1 = _solve(sub.apply_C, sub.psi(pi), sub.C() if dense else None)
-        Qs, r2 = _solve(sub.apply_D, sub.R(q, pi), sub.D() if dense else None)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+            q, r1 = _solve(sub.apply_C, sub.psi(pi), sub.C() if dense else None)
+            R = _finite("the steady-state correlation", sub.R(q, pi))
+            Qs, r2 = _solve(sub.apply_D, R, sub.D() if dense else None)
+            mu, Qsum = q.sum(axis=0), Qs.sum(axis=0)
+        _finite("the steady-state correlation", np.append(mu, Qsum))
         keep = np.flatnonzero(np.isin(system.nodes, sub.nodes))
-        mean[keep] = q.sum(axis=0)
-        Q[np.ix_(keep, keep)] = Qs.sum(axis=0)
+        mean[keep], Q[np.ix_(keep, keep)] = mu, Qsum
         residual = max(r1, r2)
     corr = pd.DataFrame(Q, index=index, columns=index.rename("node_v"))
     return SteadyState(
-        rho, pd.Series(mean, index, name="mean"), corr, bool(rho < 1 and not cut), cut, method, residual
+        rho,
+        pd.Series(mean, index, name="mean"),
+        corr,
+        verdict == "converges",
+        cut,
+        method,
+        residual,
+        verdict,
+        message,
+        cond,
     )
 
 
@@ -553,9 +674,12 @@ def _transient(
 ) -> Transient:
     K = check_int("iterations", iterations, minimum=0)
     mu0 = _node_vector("initial_mean", initial_mean, system)
-    Q0 = np.outer(mu0, mu0) if initial_correlation is None else np.asarray(initial_correlation, float)
+    with np.errstate(over="ignore"):  # an overflow is refused at the end
+        Q0 = np.outer(mu0, mu0) if initial_correlation is None else np.asarray(initial_correlation, float)
     if Q0.shape != (system.n_b, system.n_b):
         raise ConfigError(f"initial_correlation must be ({system.n_b}, {system.n_b}), got {Q0.shape}")
+    if not np.isfinite(mu0).all() or (initial_correlation is not None and not np.isfinite(Q0).all()):
+        raise ConfigError("initial_mean and initial_correlation must be finite")
     p = system.pi if initial_distribution is None else np.asarray(initial_distribution, dtype=float)
     if p.shape != (system.n_modes,) or (p < 0).any() or abs(p.sum() - 1) > 1e-9:
         raise ConfigError(f"initial_distribution must be a probability vector of length {system.n_modes}")
@@ -563,11 +687,13 @@ def _transient(
     Qm = p[:, None, None] * Q0[None, :, :]
     means = np.empty((K + 1, system.n_b))
     corrs = np.empty((K + 1, system.n_b, system.n_b))
-    for k in range(K + 1):
-        means[k], corrs[k] = q.sum(axis=0), Qm.sum(axis=0)
-        if k < K:
-            q, Qm = system.apply_C(q) + system.psi(p), system.apply_D(Qm) + system.R(q, p)
-            p = p @ system.P
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(K + 1):
+            means[k], corrs[k] = q.sum(axis=0), Qm.sum(axis=0)
+            if k < K:
+                q, Qm = system.apply_C(q) + system.psi(p), system.apply_D(Qm) + system.R(q, p)
+                p = p @ system.P
+    _finite("the transient", corrs, "the noise moments or the initial values are too large")
     cols = pd.Index(system.nodes, name="node")
     ks = pd.RangeIndex(K + 1, name="k")
     var = np.diagonal(corrs, axis1=1, axis2=2) - means**2

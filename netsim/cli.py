@@ -133,23 +133,18 @@ def _theory(args: argparse.Namespace) -> None:
 
     scenario = load_scenario(args.scenario, overrides=_overrides(args.set))
     system = theory.from_scenario(scenario)
-    top = scenario.section("topology")
-    graphs = top["graphs"] if top["kind"] == "markov" else [top["edges"]]
-    cond = theory.conditions(graphs, system.P, scenario.references, scenario.n_nodes)
     steady = system.steady_state(args.method)
+    cond = steady.conditions
     print(f"modes N = {system.n_modes}, non-reference nodes n_b = {system.n_b}, solver {steady.method}")
+    period = "" if cond.ergodic else f" (period {cond.period})"
     print(
-        f"ergodic chain: {cond.ergodic}; p_ii > 0: {cond.positive_diagonal}; "
+        f"ergodic chain: {cond.ergodic}{period}; p_ii > 0: {cond.positive_diagonal}; "
         f"union graph reaches every node: {cond.union_connected}"
     )
     print(f"rho(D_b) = {steady.rho:.12g}")
-    print(pd.DataFrame({"mean": steady.mean, "variance": steady.variance, "std": steady.std}).to_string())
-    if steady.converges:
-        print("verdict: the estimation error converges in mean square (Lemma ss-var)")
-    else:
-        print(
-            f"verdict: NO mean-square convergence; nodes cut off from every reference: {list(steady.cut_off)}"
-        )
+    if steady.verdict != "theorem does not apply":  # otherwise there is no limit to show
+        print(pd.DataFrame({"mean": steady.mean, "variance": steady.variance, "std": steady.std}).to_string())
+    print(f"verdict: {steady.message}")
 
 
 def _demo(args: argparse.Namespace) -> None:
