@@ -12,10 +12,23 @@ import numpy as np
 
 from netsim.validate import ConfigError
 
-__all__ = ["update", "update_batch", "Weights", "WEIGHTS", "unit_weight", "inverse_variance_weight"]
+__all__ = [
+    "update",
+    "update_batch",
+    "Weights",
+    "VectorWeights",
+    "WEIGHTS",
+    "VECTOR_WEIGHTS",
+    "unit_weight",
+    "inverse_variance_weight",
+    "unit_weights",
+    "inverse_variance_weights",
+]
 
 # weight of neighbour v's measurement at node u, from the measurement's variance
 Weights = Callable[[int, int, float], float]
+# the same rule over arrays (u, v, variance), broadcast together
+VectorWeights = Callable[[np.ndarray, np.ndarray, np.ndarray | float], np.ndarray]
 
 
 def unit_weight(u: int, v: int, variance: float) -> float:
@@ -28,7 +41,25 @@ def inverse_variance_weight(u: int, v: int, variance: float) -> float:
     return 1.0 / variance if variance > 0 and np.isfinite(variance) else 1.0
 
 
+def unit_weights(u: np.ndarray, v: np.ndarray, variance: np.ndarray | float) -> np.ndarray:
+    """``unit_weight`` over arrays: all ones."""
+    return np.ones(np.broadcast(u, v, variance).shape)
+
+
+def inverse_variance_weights(u: np.ndarray, v: np.ndarray, variance: np.ndarray | float) -> np.ndarray:
+    """``inverse_variance_weight`` over arrays, bit for bit."""
+    var = np.broadcast_to(np.asarray(variance, dtype=float), np.broadcast(u, v, variance).shape)
+    out = np.ones(var.shape)
+    with np.errstate(over="ignore"):  # 1/subnormal is inf, as in Python
+        np.divide(1.0, var, out=out, where=(var > 0) & np.isfinite(var))
+    return out
+
+
 WEIGHTS: dict[str, Weights] = {"unit": unit_weight, "inverse_variance": inverse_variance_weight}
+VECTOR_WEIGHTS: dict[str, VectorWeights] = {
+    "unit": unit_weights,
+    "inverse_variance": inverse_variance_weights,
+}
 
 
 def update(x_u: float, w_uu: float, neighbours: Sequence[tuple[float, float, float]]) -> float:

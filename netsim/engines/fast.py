@@ -4,9 +4,11 @@ Synchronous iterations k = 0…K−1; G(k) is the scenario's topology at t = k·
 undirected edge (u < v) gets ζ_uv(k) = x_u − x_v + ε_uv(k) with ε ~ N(noise_mean,
 noise_var) i.i.d. over edges, k and runs, and v uses ζ_vu = −ζ_uv; both copies
 (log-skew and offset) are advanced with the shared update law, vectorized over
-runs × nodes (no Python loop over runs or edges). Weights: the scenario's rule
-evaluated once per pair at the (common) noise variance; w_uu is the mean of that
-update's neighbour weights (1 for unit weights), as in the des engine's ``RelativeSync``.
+runs × nodes (no Python loop over runs or edges). Weights: the scenario's rule at the
+(common) noise variance, per edge — vectorised for the built-in rules, a callable
+called once per distinct (u, v) pair that appears; w_uu is the mean of that update's
+neighbour weights (1 for unit weights), as in the des engine's ``RelativeSync``. Every
+iteration costs O(edges + nodes) per run: nothing is n × n.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ if TYPE_CHECKING:
 from netsim.topology import StaticTopology
 from netsim.trace import Trace
 from netsim.validate import ConfigError
-from protocols.relative import WEIGHTS, update_batch
+from protocols.relative import VECTOR_WEIGHTS, WEIGHTS, Weights, update_batch
 
 __all__ = ["run_fast"]
 
@@ -46,7 +48,39 @@ def _graph_ids(topology: object, t: float) -> np.ndarray | int:
     return 0
 
 
-def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, trace: Trace) -> None:
+class _EdgeWeights:
+    """w_vu for arrays of directed measurements (u hears v), at one measurement variance.
+
+    Built-in rules are vectorised; a callable is called once per distinct (u, v) that
+    appears (cached), and its values must be > 0.
+    """
+
+    def __init__(self, rule: str | Weights, variance: float, n_nodes: int) -> None:
+        self._vector = VECTOR_WEIGHTS[rule] if isinstance(rule, str) else None
+        self._rule: Weights = WEIGHTS[rule] if isinstance(rule, str) else rule
+        self._var, self._n = variance, n_nodes
+        self._cache: dict[int, float] = {}
+
+    def __call__(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if self._vector is not None:
+            return self._vector(u, v, self._var)
+        keys, inverse = np.unique(u * self._n + v, return_inverse=True)
+        cache = self._cache
+        values = [cache[key] if key in cache else self._call(key) for key in keys.tolist()]
+        return np.array(values, dtype=float)[inverse.ravel()]
+
+    def _call(self, key: int) -> float:
+        u, v = divmod(key, self._n)
+        w = float(self._rule(u, v, self._var))
+        if not w > 0:
+            raise ConfigError(f"estimator.weights must be > 0 for every pair, got w({u}, {v}) = {w}")
+        self._cache[key] = w
+        return w
+
+
+def _batch(
+    scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, trace: Trace, weights: _EdgeWeights
+) -> None:
     R, n = len(runs), scenario.n_nodes
     est, meas = scenario.section("estimator"), scenario.section("measurement")
     K, T = int(est["iterations"]), float(est["iteration_s"])
@@ -64,12 +98,6 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
     run_col = np.repeat(runs, n)
     node_col = np.tile(np.arange(n), R)
     table, topo_table = trace["estimates"], trace["topology"]
-    # w_vu for every pair from the scenario's rule at the noise variance (all edges alike)
-    rule = est["weights"] if callable(est["weights"]) else WEIGHTS[est["weights"]]
-    var = float(meas["noise_var"])
-    weight = np.array([[rule(u, v, var) if u != v else 1.0 for v in range(n)] for u in range(n)], dtype=float)
-    if (weight <= 0).any():
-        raise ConfigError("estimator.weights must be > 0 for every pair")
 
     def record(k: int) -> None:
         for q in QUANTITIES:
@@ -95,7 +123,7 @@ def _batch(scenario: Scenario, runs: np.ndarray, seed: np.random.SeedSequence, t
             topo_table.extend({"run": runs, "t": k * T, "graph_id": states, "n_edges": counts})
         src = np.concatenate([hi, lo])
         dst = np.concatenate([lo, hi])
-        w = weight[dst % n, src % n]
+        w = weights(dst % n, src % n)
         count = np.bincount(dst, minlength=R * n)
         w_self = np.bincount(dst, w, minlength=R * n) / np.maximum(count, 1)
         w_self[count == 0] = 1.0  # no neighbours: x̂_u is kept whatever w_uu
@@ -112,7 +140,10 @@ def run_fast(scenario: Scenario, *, start: int, stop: int, seed: Any, batch_runs
 
     record = dict(scenario.section("record"))
     trace = Trace(record={**record, "messages": False, "measurements": False})
+    # w_vu per edge from the scenario's rule at the noise variance (all edges alike)
+    est, var = scenario.section("estimator"), float(scenario.section("measurement")["noise_var"])
+    weights = _EdgeWeights(est["weights"], var, scenario.n_nodes)
     for lo in range(start, stop, batch_runs):
         batch = np.arange(lo, min(lo + batch_runs, stop))
-        _batch(scenario, batch, rng.seed_sequence(seed, "fast", lo // batch_runs), trace)
+        _batch(scenario, batch, rng.seed_sequence(seed, "fast", lo // batch_runs), trace, weights)
     return Results(scenario, "fast", *(trace.to_frame(name) for name in TABLES))
