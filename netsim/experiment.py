@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from netsim import rng, store
+from netsim import cost, rng, store
 from netsim.engines import TABLES, Results, run_batch
 from netsim.scenario import Scenario, load_scenario, set_field
 from netsim.validate import ConfigError, check_int
@@ -58,6 +58,12 @@ __all__ = [
 
 EXECUTORS = ("serial", "process", "dask")
 TARGET_TASK_S = 0.25  # work per task: well above Dask's ~1 ms per-task overhead
+MAX_POINTS = 10_000  # grid points per experiment
+MAX_BATCHES = 100_000  # batches per grid point (directory entries, task objects)
+_KNOBS = (
+    "lower run.batch_runs, estimator.iterations or network.nodes, "
+    "or keep fewer tables (record.messages = false, record.measurements = false, …)"
+)
 
 
 class Interrupted(Exception):
@@ -87,14 +93,6 @@ class Task:
     @property
     def name(self) -> str:
         return f"point-{self.point:03d}/batch-{self.batch:05d}"
-
-
-def _estimated_run_s(scenario: Scenario, engine: str, batch_runs: int) -> float:
-    """A rough cost model (2-core machine): seconds per engine batch (fast) or per run (des)."""
-    K = int(scenario.section("estimator")["iterations"])
-    if engine == "fast":
-        return K * (2e-4 + batch_runs * scenario.n_nodes * 1.5e-6)
-    return K * scenario.n_nodes * 3e-4
 
 
 def _versions() -> dict[str, str]:
@@ -250,7 +248,9 @@ class Experiment:
         grid: Mapping[str, Sequence[Any]] | None = None,
         batch_runs: int | None = None,
         task_runs: int | None = None,
+        max_memory: int | str | None = None,
     ) -> None:
+        """``max_memory``: peak memory per task (bytes or "8G"; default: the free memory's share per core)."""
         base = load_scenario(scenario) if seed is None else load_scenario(scenario, seed=seed)
         defaults = base.section("run")
         self.seed = check_int("seed", defaults["seed"] if seed is None else seed, minimum=0)
@@ -266,6 +266,10 @@ class Experiment:
         for field in self.grid:
             if field.split(".")[0] in ("run", "sweep"):
                 raise ConfigError(f"cannot sweep {field}: runs, seed and engine belong to the experiment")
+        size = math.prod(len(v) for v in self.grid.values())
+        if size > MAX_POINTS:
+            shape = " × ".join(str(len(v)) for v in self.grid.values())
+            raise ConfigError(f"sweep: {shape} = {size} grid points exceed the limit of {MAX_POINTS}")
         self.labels = _grid_points(self.grid)
         spec = base.to_dict(resolved=True)  # clocks drawn once: every point shares them
         spec["sweep"] = {}  # a point is one scenario
@@ -277,18 +281,77 @@ class Experiment:
             self.points.append(load_scenario(point, seed=self.seed))
         self.scenario = base
         self._identity: dict[str, Any] | None = None
-        unit = self.batch_runs if self.engine == "fast" else 1
-        if task_runs is None:
-            per_unit = max(_estimated_run_s(p, self.engine, self.batch_runs) for p in self.points)
-            task_runs = unit * max(1, math.ceil(TARGET_TASK_S / per_unit))
-        self.task_runs = check_int("task_runs", task_runs, minimum=1)
-        if self.task_runs % unit:
-            raise ConfigError(f"task_runs must be a multiple of batch_runs ({unit}) for the fast engine")
+        self.max_memory = None if max_memory is None else cost.parse_size("max_memory", max_memory)
+        self._auto_task_runs = task_runs is None
+        self._layout(self._size_tasks(task_runs))
+
+    def _layout(self, task_runs: int) -> None:
+        self.task_runs = task_runs
+        self._identity = None
         self.tasks = [
             Task(p, b, start, stop)
             for p in range(len(self.points))
-            for b, (start, stop) in enumerate(store.batch_layout(self.runs, self.task_runs))
+            for b, (start, stop) in enumerate(store.batch_layout(self.runs, task_runs))
         ]
+
+    def memory_budget(self) -> float | None:
+        """Peak bytes one task may use: ``max_memory``, else the free memory's share per core."""
+        if self.max_memory is not None:
+            return float(self.max_memory)
+        free = cost.available_memory()
+        return None if free is None else free / (os.cpu_count() or 1)
+
+    def estimate_cost(self) -> cost.Cost:
+        """The whole experiment's cost (every point, every run)."""
+        per_point = [cost.estimate(p, self.runs, self.engine, self.batch_runs) for p in self.points]
+        return cost.Cost(
+            self.runs * len(self.points),
+            {k: sum(c.rows[k] for c in per_point) for k in per_point[0].rows},
+            sum(c.table_bytes for c in per_point),
+            max(c.peak_bytes for c in per_point),
+            sum(c.events for c in per_point),
+            sum(c.seconds for c in per_point),
+        )
+
+    def _size_tasks(self, task_runs: int | None) -> int:
+        """Runs per task: ≥ TARGET_TASK_S of work, within the memory budget, ≤ MAX_BATCHES per point."""
+        unit = self.batch_runs if self.engine == "fast" else 1
+        per_run = max(
+            (cost.estimate(p, 1, self.engine, self.batch_runs) for p in self.points),
+            key=lambda c: c.peak_bytes,
+        )
+        budget = self.memory_budget()
+        first = min(unit, self.runs)
+        cost.check_memory(per_run.scaled(first), budget, f"one task of {first} runs", _KNOBS)
+        cost.check_compute(self.estimate_cost(), f"{self.runs} runs × {len(self.points)} points")
+        fewest = math.ceil(math.ceil(self.runs / MAX_BATCHES) / unit) * unit  # runs per task, at least
+        if task_runs is not None:
+            task_runs = check_int("task_runs", task_runs, minimum=1)
+            if task_runs % unit:
+                raise ConfigError(f"task_runs must be a multiple of batch_runs ({unit}) for the fast engine")
+            if task_runs < fewest:
+                raise ConfigError(
+                    f"task_runs must be >= {fewest} ({self.runs} runs, at most {MAX_BATCHES} tasks)"
+                )
+            cost.check_memory(
+                per_run.scaled(min(task_runs, self.runs)),
+                budget,
+                f"task_runs = {task_runs}",
+                "lower task_runs",
+            )
+            return task_runs
+        per_unit_s = max(cost.estimate(p, unit, self.engine, self.batch_runs).seconds for p in self.points)
+        wanted = max(unit * max(1, math.ceil(TARGET_TASK_S / per_unit_s)), fewest)
+        if budget is not None and per_run.peak_bytes > 0:
+            fit = max(unit, int(budget // per_run.peak_bytes) // unit * unit)
+            if fit < fewest:
+                raise ConfigError(
+                    f"run.runs = {self.runs} needs tasks of >= {fewest} runs "
+                    f"(at most {MAX_BATCHES} per point), "
+                    f"but only {fit} fit in {cost.format_bytes(budget)} of memory; use fewer runs or {_KNOBS}"
+                )
+            wanted = min(wanted, fit)
+        return wanted
 
     # -- identity, for resuming --------------------------------------------------
     def identity(self) -> dict[str, Any]:

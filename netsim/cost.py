@@ -1,0 +1,185 @@
+"""Cost before work: what a scenario's runs will produce (rows, bytes, events, seconds).
+
+Estimates are deliberately simple upper-leaning bounds from the scenario alone:
+
+* rows per run — fast: estimates 2·n·(K+1), topology K; des: estimates 3·n·(K+1)
+  (log_skew, offset, time), measurements 2·E·K, messages (2·rounds + 1)·E·K,
+  topology K+1 — with E the expected number of undirected edges (static: the list;
+  markov: the largest graph; range topologies: n(n−1)/2 · P(|P₁−P₂| ≤ r) for uniform
+  positions in the area, times (1 − failure_p), times 1.5 for Random Waypoint's
+  central concentration), and only the tables ``record`` keeps;
+* bytes per row from the trace schema (8 per int64/float64 column, 1 per bool or
+  category code); peak memory ``PEAK_FACTOR`` × the tables (measured: 2.3–2.4 for the
+  fast engine, building and converting the columnar buffers, then writing Parquet);
+* seconds from the runner's rough cost model (2-core machine).
+
+``check_memory`` refuses what does not fit with one line naming the estimate and the
+knobs to turn.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from netsim.trace import SCHEMAS
+from netsim.validate import ConfigError
+
+__all__ = [
+    "Cost",
+    "estimate",
+    "available_memory",
+    "parse_size",
+    "format_bytes",
+    "check_memory",
+    "check_compute",
+    "PEAK_FACTOR",
+]
+
+PEAK_FACTOR = 2.5
+_BYTES = {"int64": 8, "float64": 8, "bool": 1, "category": 1}
+ROW_BYTES = {name: sum(_BYTES[c.dtype] for c in cols) for name, cols in SCHEMAS.items()}
+PARQUET_RATIO = 0.5  # Parquet bytes per in-memory byte, optimistic: refuse only the clearly impossible
+
+
+@dataclass(frozen=True)
+class Cost:
+    """What ``runs`` runs produce: rows per table, their bytes, peak memory, events, seconds."""
+
+    runs: int
+    rows: Mapping[str, float]
+    table_bytes: float
+    peak_bytes: float
+    events: float
+    seconds: float
+
+    def scaled(self, runs: int) -> Cost:
+        f = runs / self.runs
+        return Cost(
+            runs,
+            {k: v * f for k, v in self.rows.items()},
+            self.table_bytes * f,
+            self.peak_bytes * f,
+            self.events * f,
+            self.seconds * f,
+        )
+
+    @property
+    def parquet_bytes(self) -> float:
+        return self.table_bytes * PARQUET_RATIO
+
+
+def _pair_probability(range_m: float, width_m: float, height_m: float) -> float:
+    """P(|P₁ − P₂| ≤ r) for two uniform points in a width × height rectangle (r ≤ min side)."""
+    a, b, r = width_m, height_m, range_m
+    if r >= min(a, b):
+        return 1.0
+    p = (math.pi * r * r * a * b - 4.0 / 3.0 * r**3 * (a + b) + r**4 / 2) / (a * a * b * b)
+    return min(1.0, max(0.0, p))
+
+
+def expected_edges(scenario: Any) -> float:
+    """E, the expected number of undirected edges of the scenario's topology at an instant."""
+    top, n = scenario.section("topology"), scenario.n_nodes
+    if top["kind"] == "static":
+        return float(len(top["edges"]))
+    if top["kind"] == "markov":
+        return float(max((len(g) for g in top["graphs"]), default=0))
+    w, h = (float(x) for x in top["area_m"])
+    p = _pair_probability(float(top["range_m"]), w, h) * (1 - float(top["failure_p"]))
+    return n * (n - 1) / 2 * min(1.0, p * (1.5 if top["kind"] == "rwp" else 1.0))
+
+
+def _seconds_per_run(scenario: Any, engine: str, batch_runs: int) -> float:
+    """The runner's rough cost model (2-core machine): seconds per run."""
+    K = int(scenario.section("estimator")["iterations"])
+    if engine == "fast":
+        return K * (2e-4 + batch_runs * scenario.n_nodes * 1.5e-6) / batch_runs
+    return K * scenario.n_nodes * 3e-4
+
+
+def estimate(scenario: Any, runs: int, engine: str, batch_runs: int = 100) -> Cost:
+    """The cost of ``runs`` runs of ``scenario`` on ``engine``."""
+    n = scenario.n_nodes
+    K = int(scenario.section("estimator")["iterations"])
+    record = scenario.section("record")
+    if engine == "fast":
+        per_run = {"estimates": 2.0 * n * (K + 1), "topology": float(K)}
+        events = float(n * K)
+    else:
+        E = expected_edges(scenario)
+        rounds = int(scenario.section("sync")["rounds"])
+        messages = (2 * rounds + 1) * E * K
+        per_run = {
+            "estimates": 3.0 * n * (K + 1),
+            "measurements": 2.0 * E * K,
+            "messages": messages,
+            "topology": K + 1.0,
+        }
+        events = 2 * messages + n * K * (rounds + 2)
+    rows = {name: per_run.get(name, 0.0) * runs if record.get(name, True) else 0.0 for name in SCHEMAS}
+    table = sum(rows[name] * ROW_BYTES[name] for name in SCHEMAS)
+    seconds = _seconds_per_run(scenario, engine, batch_runs) * runs
+    return Cost(runs, rows, table, table * PEAK_FACTOR, events * runs, seconds)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new work (Linux MemAvailable), or None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def parse_size(field: str, value: Any) -> int:
+    """Bytes from an int or a text such as ``"8G"``, ``"512M"``, ``"1.5GiB"``."""
+    if isinstance(value, int) and not isinstance(value, bool) and value > 0:
+        return value
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([KMGT]?)(i?B)?\s*", str(value), re.IGNORECASE)
+    if not m or float(m.group(1)) <= 0:
+        raise ConfigError(f"{field} must be a size such as 8G, 512M or a number of bytes, got {value!r}")
+    return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+
+
+def format_bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
+        if abs(n) < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def check_memory(cost: Cost, budget: float | None, what: str, knobs: str) -> None:
+    """Refuse ``cost`` if its peak memory exceeds ``budget`` bytes (None: no check)."""
+    if budget is not None and cost.peak_bytes > budget:
+        raise ConfigError(
+            f"{what} needs ≈ {format_bytes(cost.peak_bytes)} of memory "
+            f"({format_bytes(cost.table_bytes)} of tables), more than the {format_bytes(budget)} "
+            f"available; {knobs}"
+        )
+
+
+MAX_COMPUTE_S = 1e7  # ≈ 116 days of one core: certainly a mistake in runs or iterations
+
+
+def check_compute(cost: Cost, what: str) -> None:
+    """Refuse work the cost model puts above ``MAX_COMPUTE_S`` seconds of one core."""
+    if cost.seconds > MAX_COMPUTE_S:
+        raise ConfigError(
+            f"{what} would take ≈ {cost.seconds / 86400:.3g} days of compute "
+            f"(limit {MAX_COMPUTE_S / 86400:.0f}); lower run.runs, estimator.iterations or network.nodes"
+        )
