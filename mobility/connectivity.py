@@ -19,7 +19,14 @@ from scipy.spatial import cKDTree
 
 from mobility.positions import PositionModel
 from netsim import rng
-from netsim.validate import ConfigError, check_int, check_positive, check_probability
+from netsim.validate import (
+    MAX_LENGTH_M,
+    MAX_TIME_S,
+    ConfigError,
+    check_int,
+    check_positive,
+    check_probability,
+)
 
 __all__ = ["RangeTopology", "Snapshot", "edge_set_id"]
 
@@ -89,9 +96,9 @@ class RangeTopology:
         seed: int | np.random.SeedSequence = 0,
     ) -> None:
         self.model = model
-        self.range_m = check_positive("range_m", range_m)
+        self.range_m = check_positive("range_m", range_m, maximum=MAX_LENGTH_M, unit=" m")
         self.failure_p = check_probability("failure_p", failure_p)
-        self.snapshot_s = check_positive("snapshot_s", snapshot_s)
+        self.snapshot_s = check_positive("snapshot_s", snapshot_s, maximum=MAX_TIME_S, unit=" s")
         self.replica = check_int("replica", replica, minimum=0)
         if replica >= model.replicas:
             raise ConfigError(f"replica must be < the model's {model.replicas} replicas, got {replica}")

@@ -15,16 +15,24 @@ __all__ = [
 def mean_leg_length(width_m: float, height_m: float) -> float:
     """E|P1 − P2| for P1, P2 uniform in a width × height rectangle (Ghosh 1951).
 
-    For a square of side a this is a(2 + √2 + 5 ln(1 + √2))/15 ≈ 0.5214 a.
+    For a square of side a this is a(2 + √2 + 5 ln(1 + √2))/15 ≈ 0.5214 a. Evaluated as
+    s·f(r), s the longer side and r ≤ 1 the aspect ratio, with the cancelling terms of
+    Ghosh's form simplified away, so no intermediate overflows or loses digits.
     """
-    a, b = width_m, height_m
-    d = math.hypot(a, b)
-    return (
-        a**3 / b**2
-        + b**3 / a**2
-        + d * (3 - a**2 / b**2 - b**2 / a**2)
-        + 2.5 * (b**2 / a * math.log((a + d) / b) + a**2 / b * math.log((b + d) / a))
-    ) / 15
+    s, short = max(width_m, height_m), min(width_m, height_m)
+    r = short / s
+    if r == 0.0:  # the ratio underflows: a segment of length s, E|U1 − U2| = s/3
+        return s / 3
+    d = math.hypot(1.0, r)  # the diagonal of the 1 × r rectangle
+    # Ghosh on 1 × r: 1/r² + r³ + d(3 − 1/r² − r²) + 2.5(r² ln((1 + d)/r) + ln(r + d)/r);
+    # (1 − d)/r² = −1/(d + 1), r²(r − d) = −r²/(d + r), ln(r + d) = log1p(r + r²/(d + 1))
+    f = (
+        3 * d
+        - 1 / (d + 1)
+        - r * r / (d + r)
+        + 2.5 * (r * r * (math.log1p(d) - math.log(r)) + math.log1p(r + r * r / (d + 1)) / r)
+    )
+    return s * (f / 15)
 
 
 def _mean_inverse_speed(v_min: float, v_max: float) -> float:

@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 
 from netsim import rng
 from netsim.topology import canonical_edges
-from netsim.validate import ConfigError, check_int, check_positive
+from netsim.validate import ConfigError, check_int, check_positive, show
 
 __all__ = [
     "MarkovTopology",
@@ -40,11 +40,19 @@ class TheoremWarning(UserWarning):
     """The paper's convergence theorem does not apply to this chain or graph set."""
 
 
+def _numbers(value: Any) -> np.ndarray:
+    """``value`` as a float array; strings and booleans are refused, not converted."""
+    arr = np.array(value)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError("not numbers")
+    return arr.astype(float)
+
+
 def check_transition(transition: Any, name: str = "transition") -> np.ndarray:
     """A square, non-negative, finite matrix whose rows sum to 1 (within 1e-9)."""
     try:
-        P = np.array(transition, dtype=float)
-    except (TypeError, ValueError):
+        P = _numbers(transition)
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be a square matrix of numbers") from None
     if P.ndim != 2 or P.shape[0] != P.shape[1] or P.shape[0] == 0:
         raise ConfigError(f"{name} must be a non-empty square matrix, got shape {P.shape}")
@@ -52,7 +60,7 @@ def check_transition(transition: Any, name: str = "transition") -> np.ndarray:
         raise ConfigError(f"{name} must be finite")
     for i, row in enumerate(P):
         if (row < 0).any():
-            raise ConfigError(f"{name}[{i}] has a negative entry: {row.tolist()}")
+            raise ConfigError(f"{name}[{i}] has a negative entry: {show(row.tolist())}")
         if abs(row.sum() - 1) > _TOL:
             raise ConfigError(f"{name}[{i}] sums to {row.sum():.12g}, must sum to 1")
     return P
@@ -115,12 +123,14 @@ class MarkovTopology:
         if initial is None:
             self.initial = self.pi
         else:
-            bad = ConfigError(f"initial must be a probability vector of length {N}, got {initial!r}")
+            # one finite, non-negative probability per graph, summing to 1
+            bad = ConfigError(f"initial must be a probability vector of length {N}, got {show(initial)}")
             try:
-                self.initial = np.array(initial, dtype=float)
-            except (TypeError, ValueError):
+                self.initial = _numbers(initial)
+            except (TypeError, ValueError, OverflowError):
                 raise bad from None
-            if self.initial.shape != (N,) or (self.initial < 0).any() or abs(self.initial.sum() - 1) > _TOL:
+            x = self.initial
+            if x.shape != (N,) or not np.isfinite(x).all() or (x < 0).any() or abs(x.sum() - 1) > _TOL:
                 raise bad
         self._check_theorem()
         adjacency = []

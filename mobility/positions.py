@@ -16,7 +16,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from netsim import rng
-from netsim.validate import ConfigError, check_finite, check_int, check_positive
+from netsim.validate import (
+    MAX_LENGTH_M,
+    ConfigError,
+    check_finite,
+    check_int,
+    check_positive,
+    show,
+)
 
 __all__ = ["PositionModel", "StaticPositions", "check_area", "Waypoints"]
 
@@ -25,10 +32,11 @@ Waypoints = list[tuple[np.ndarray, np.ndarray]]
 
 
 def check_area(area_m: Sequence[float]) -> tuple[float, float]:
-    """A rectangle (width_m, height_m), both > 0."""
-    if len(area_m) != 2:
-        raise ConfigError(f"area_m must be (width_m, height_m), got {area_m!r}")
-    return check_positive("area_m[0]", area_m[0]), check_positive("area_m[1]", area_m[1])
+    """A rectangle (width_m, height_m), both in (0, ``MAX_LENGTH_M``]."""
+    if not isinstance(area_m, Sequence | np.ndarray) or len(area_m) != 2:
+        raise ConfigError(f"area_m must be (width_m, height_m), got {show(area_m)}")
+    side = [check_positive(f"area_m[{i}]", x, maximum=MAX_LENGTH_M, unit=" m") for i, x in enumerate(area_m)]
+    return side[0], side[1]
 
 
 class PositionModel(ABC):

@@ -15,7 +15,14 @@ import numpy as np
 
 from mobility.positions import PositionModel, Waypoints, _init, check_area
 from netsim import rng
-from netsim.validate import check_finite, check_nonnegative, check_positive, check_probability
+from netsim.validate import (
+    MAX_LENGTH_M,
+    MAX_TIME_S,
+    check_finite,
+    check_nonnegative,
+    check_positive,
+    check_probability,
+)
 
 __all__ = ["SteppedModel", "RandomWalk", "SphereWalk", "GaussMarkov", "reflect"]
 
@@ -34,7 +41,7 @@ class SteppedModel(PositionModel):
         self, n_nodes: int, step_s: float, replicas: int, seed: int | np.random.SeedSequence
     ) -> None:
         _init(self, n_nodes, replicas)
-        self.step_s = check_positive("step_s", step_s)
+        self.step_s = check_positive("step_s", step_s, maximum=MAX_TIME_S, unit=" s")
         self._seed = seed
         self._reset()
 
@@ -101,7 +108,7 @@ class RandomWalk(SteppedModel):
         seed: int | np.random.SeedSequence = 0,
     ) -> None:
         self.area_m = check_area(area_m)
-        self.step_std_m = check_nonnegative("step_std_m", step_std_m)
+        self.step_std_m = check_nonnegative("step_std_m", step_std_m, maximum=MAX_LENGTH_M, unit=" m")
         self._size = np.array(self.area_m)
         super().__init__(n_nodes, step_s, replicas, seed)
 

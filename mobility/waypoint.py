@@ -22,7 +22,7 @@ import numpy as np
 from mobility.formulas import mean_leg_length, rwp_pause_probability
 from mobility.positions import PositionModel, Waypoints, _init, check_area
 from netsim import rng
-from netsim.validate import ConfigError, check_nonnegative, check_positive
+from netsim.validate import MAX_SPEED_MPS, MAX_TIME_S, ConfigError, check_nonnegative, check_positive, show
 
 __all__ = ["RandomWaypoint"]
 
@@ -48,20 +48,20 @@ class RandomWaypoint(PositionModel):
         _init(self, n_nodes, replicas)
         self.area_m = check_area(area_m)
         if len(speed_mps) != 2:
-            raise ConfigError(f"speed_mps must be (v_min, v_max), got {speed_mps!r}")
+            raise ConfigError(f"speed_mps must be (v_min, v_max), got {show(speed_mps)}")
         self.v_min = check_nonnegative("speed_mps[0] (v_min)", speed_mps[0])
-        self.v_max = check_positive("speed_mps[1] (v_max)", speed_mps[1])
+        self.v_max = check_positive("speed_mps[1] (v_max)", speed_mps[1], maximum=MAX_SPEED_MPS, unit=" m/s")
         if self.v_min > self.v_max:
             raise ConfigError(f"speed_mps must have v_min <= v_max, got {tuple(speed_mps)}")
         pause = (pause_s, pause_s) if isinstance(pause_s, int | float) else tuple(pause_s)
         if len(pause) != 2:
-            raise ConfigError(f"pause_s must be a number or (p_min, p_max), got {pause_s!r}")
+            raise ConfigError(f"pause_s must be a number or (p_min, p_max), got {show(pause_s)}")
         self.p_min = check_nonnegative("pause_s[0] (p_min)", pause[0])
-        self.p_max = check_nonnegative("pause_s[1] (p_max)", pause[1])
+        self.p_max = check_nonnegative("pause_s[1] (p_max)", pause[1], maximum=MAX_TIME_S, unit=" s")
         if self.p_min > self.p_max:
             raise ConfigError(f"pause_s must have p_min <= p_max, got {pause}")
         if start not in ("steady", "uniform"):
-            raise ConfigError(f"start must be 'steady' or 'uniform', got {start!r}")
+            raise ConfigError(f"start must be 'steady' or 'uniform', got {show(start)}")
         if start == "steady" and self.v_min <= 0:
             raise ConfigError(
                 "speed_mps[0] (v_min) must be > 0 for the steady-state start: "

@@ -1,7 +1,8 @@
 """Hardware clocks: τ_u(t) = α_u t + β_u, optionally with a bounded random-walk skew.
 
 Global time ``t`` (seconds) is the simulator's; a node only ever sees its own clock
-``τ_u``. The skew is given in ppm (α = 1 + skew_ppm·1e-6) and the offset in seconds.
+``τ_u``. The skew is given in ppm (α = 1 + skew_ppm·1e-6, |skew_ppm| ≤ 1e5) and the
+offset in seconds (|offset_s| ≤ 1e9); see ``netsim.validate`` for why.
 
 Optional realism, each off by default:
 
@@ -26,7 +27,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from netsim import rng as rngmod
-from netsim.validate import ConfigError, check_finite, check_nonnegative, check_positive
+from netsim.validate import (
+    MAX_SKEW_PPM,
+    MAX_TIME_S,
+    ConfigError,
+    check_bounded,
+    check_nonnegative,
+    check_positive,
+    show,
+)
 
 __all__ = ["Drift", "Clock", "PPM"]
 
@@ -35,11 +44,8 @@ _BLOCK = 256  # drift segments (and jitter draws) pre-sampled per block
 
 
 def _alpha(name: str, skew_ppm: float) -> float:
-    ppm = check_finite(name, skew_ppm)
-    alpha = 1.0 + ppm * PPM
-    if alpha <= 0.0:
-        raise ConfigError(f"{name} must give a positive frequency 1 + ppm·1e-6, got {ppm} ppm")
-    return alpha
+    """α = 1 + ppm·1e-6 for |ppm| ≤ ``MAX_SKEW_PPM`` (α ∈ [0.9, 1.1], any real oscillator)."""
+    return 1.0 + check_bounded(name, skew_ppm, MAX_SKEW_PPM, " ppm") * PPM
 
 
 @dataclass(frozen=True)
@@ -52,14 +58,14 @@ class Drift:
 
     def __post_init__(self) -> None:
         check_nonnegative("drift.step_std_ppm", self.step_std_ppm)
-        check_positive("drift.change_interval_s", self.change_interval_s)
+        check_positive("drift.change_interval_s", self.change_interval_s, maximum=MAX_TIME_S, unit=" s")
         if len(self.bounds_ppm) != 2:
-            raise ConfigError(f"drift.bounds_ppm must be (low, high), got {self.bounds_ppm!r}")
+            raise ConfigError(f"drift.bounds_ppm must be (low, high), got {show(self.bounds_ppm)}")
         low, high = self.bounds_ppm
         _alpha("drift.bounds_ppm[0]", low)
         _alpha("drift.bounds_ppm[1]", high)
         if not low <= high:
-            raise ConfigError(f"drift.bounds_ppm must have low <= high, got {self.bounds_ppm!r}")
+            raise ConfigError(f"drift.bounds_ppm must have low <= high, got {show(self.bounds_ppm)}")
 
 
 def _normals(gen: np.random.Generator, std: float) -> Iterator[float]:
@@ -85,11 +91,11 @@ class Clock:
         read_jitter_s: float = 0.0,
         seed: int | np.random.SeedSequence | None = None,
     ) -> None:
-        self.skew_ppm = check_finite("skew_ppm", skew_ppm)
         self.alpha = _alpha("skew_ppm", skew_ppm)
-        self.offset_s = self.beta = check_finite("offset_s", offset_s)
-        self.resolution_s = check_nonnegative("resolution_s", resolution_s)
-        self.read_jitter_s = check_nonnegative("read_jitter_s", read_jitter_s)
+        self.skew_ppm = float(skew_ppm)
+        self.offset_s = self.beta = check_bounded("offset_s", offset_s, MAX_TIME_S, " s")
+        self.resolution_s = check_nonnegative("resolution_s", resolution_s, maximum=MAX_TIME_S, unit=" s")
+        self.read_jitter_s = check_nonnegative("read_jitter_s", read_jitter_s, maximum=MAX_TIME_S, unit=" s")
         self.drift = drift
         needs_stream = (drift is not None and drift.step_std_ppm > 0) or self.read_jitter_s > 0
         if needs_stream and seed is None:

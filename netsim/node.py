@@ -8,6 +8,7 @@ It has no access to global time.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -21,7 +22,9 @@ if TYPE_CHECKING:
     from netsim.channel import Channel
     from netsim.topology import Topology
 
-__all__ = ["Application", "Node", "Timer"]
+__all__ = ["Application", "Node", "Timer", "ULPS"]
+
+ULPS = 2**10  # a local period must span this many ulps of the clock's reading
 
 
 class Application:
@@ -128,10 +131,24 @@ class Node:
         self._schedule(timer)
         return timer
 
+    def _check_period(self, name: str, period_s: float, reading_s: float) -> None:
+        """Refuse 0 < P < ``ULPS``·ulp(reading): τ + P would round to (almost) τ and time stall."""
+        smallest = ULPS * math.ulp(reading_s)
+        if 0 < period_s < smallest:
+            raise ConfigError(
+                f"{name} = {period_s:g} s is below the resolution of node {self.id}'s clock at its "
+                f"reading {reading_s:g} s; use >= {smallest:.3g} s ({ULPS} ulps)"
+            )
+
     def after_local(self, delta_s: float, callback: Callable[[], Any]) -> Timer:
-        """Call ``callback()`` after ``delta_s`` seconds of this node's clock."""
+        """Call ``callback()`` after ``delta_s`` seconds of this node's clock.
+
+        ``delta_s`` is 0 (now) or at least ``ULPS`` ulps of the current reading.
+        """
         delta = check_nonnegative("delta_s", delta_s)
-        timer = Timer(self, callback, self.clock.local(self._env.now) + delta, None)
+        now_local = self.clock.local(self._env.now)
+        self._check_period("delta_s", delta, now_local)
+        timer = Timer(self, callback, now_local + delta, None)
         self._schedule(timer)
         return timer
 
@@ -142,10 +159,13 @@ class Node:
 
         ``first_local_s`` defaults to one period from now. Targets are accumulated
         in local time, so the global firing interval is exactly P/α on a fixed clock.
+        P must be at least ``ULPS`` ulps of the clock's reading (now, or at ``first_local_s``
+        if later): below that the targets would stop advancing.
         """
         period = check_positive("period_s", period_s)
         now_local = self.clock.local(self._env.now)
         first = now_local + period if first_local_s is None else check_finite("first_local_s", first_local_s)
+        self._check_period("period_s", period, max(abs(now_local), abs(first)))
         if first < now_local:
             raise ConfigError(f"first_local_s = {first} is in the past of node {self.id}'s clock")
         timer = Timer(self, callback, first, period)

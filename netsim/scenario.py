@@ -22,6 +22,17 @@ Top-level ``description`` (text) and these tables (units in the key names):
 * ``report``: nodes (to plot), entropy_max_order (0: no Markov-order test), theory.
 * ``sweep``: ``"field.path" = [values]`` — grid axes for ``Experiment`` / ``clocknet run``
   (quote the dotted key in TOML); each grid point is validated as a scenario.
+
+Bounds (``netsim.validate`` says why): times, offsets and the horizon
+iterations·iteration_s within 1e9 s; lengths within 1e9 m; |skew_ppm| ≤ 1e5; speeds
+below light's. ``noise_var`` ≤ 1 and |noise_mean|, |initial_log_skew| ≤ 1: the fast
+engine adds the same noise to log α (|log α| ≤ 0.11) and to offsets, so std 1 (a factor
+e in frequency, 1 s in offset) is beyond any clock measurement, and it keeps exp(x̂_s)
+and the sums of squared errors of the statistics finite. Periods (dwell_s, step_s,
+snapshot_s, drift.change_interval_s against the horizon; iteration_s, sync spacing_s
+and start_s, clocks.resolution_s against the largest clock reading) must be at least
+2⁻⁴⁰ of that time, and no replica may need more than 1e8 steps, snapshots or RWP legs.
+Values are nested at most 32 levels deep.
 """
 
 from __future__ import annotations
@@ -29,6 +40,7 @@ from __future__ import annotations
 import copy
 import difflib
 import inspect
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -51,12 +63,21 @@ from netsim.delay import (
 )
 from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
 from netsim.validate import (
+    MAX_LENGTH_M,
+    MAX_NODES,
+    MAX_SKEW_PPM,
+    MAX_SPEED_MPS,
+    MAX_TIME_S,
     ConfigError,
+    check_bounded,
+    check_count,
     check_finite,
     check_int,
     check_nonnegative,
+    check_period,
     check_positive,
     check_probability,
+    show,
 )
 
 __all__ = ["Scenario", "as_scenario", "load_scenario", "builtin_scenarios", "set_field", "parse_value"]
@@ -90,10 +111,32 @@ TOPOLOGY_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 _REQUIRED = {"markov": ("graphs", "transition")}
 _ENGINES = ("des", "fast")
+_MAX_DEPTH = 32
+
+
+def _clip(key: Any) -> str:
+    """A user's key for a message: the text itself, cut like ``show`` when long."""
+    text = str(key)
+    return text if len(text) <= 80 else f"{text[:80]}… ({len(text)} chars)"
+
+
+def _check_depth(spec: Mapping[str, Any]) -> None:
+    """Refuse values nested deeper than ``_MAX_DEPTH`` (no scenario field needs more than 6)."""
+    stack: list[tuple[Any, str, int]] = [(spec, "scenario", 0)]
+    while stack:
+        value, path, depth = stack.pop()
+        if depth > _MAX_DEPTH:
+            raise ConfigError(f"{path}: values nested deeper than {_MAX_DEPTH} levels")
+        if isinstance(value, Mapping):
+            stack.extend(
+                (v, f"{path}.{_clip(k)}" if depth else _clip(k), depth + 1) for k, v in value.items()
+            )
+        elif isinstance(value, list | tuple):
+            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(value))
 
 
 def _suggest(word: Any, known: Any) -> str:
-    close = difflib.get_close_matches(str(word), [str(k) for k in known], n=1)
+    close = difflib.get_close_matches(str(word)[:200], [str(k) for k in known], n=1)
     return f"; did you mean {close[0]!r}?" if close else f"; known: {sorted(map(str, known))}"
 
 
@@ -106,7 +149,7 @@ def _table(path: str, value: Any) -> Mapping[str, Any]:
 def _keys(path: str, body: Mapping[str, Any], allowed: Any) -> None:
     for key in body:
         if key not in allowed:
-            where = f"{path}.{key}" if path else str(key)
+            where = f"{path}.{_clip(key)}" if path else _clip(key)
             raise ConfigError(f"unknown key {where}{_suggest(key, allowed)}")
 
 
@@ -114,6 +157,7 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
     """Defaults overlaid with ``spec`` (one level deep; a new topology kind starts afresh)."""
     _table("scenario", spec)
     _keys("", spec, {*DEFAULTS, "description", "sweep"})
+    _check_depth(spec)
     out: dict[str, Any] = copy.deepcopy(DEFAULTS)
     description = spec.get("description", "")
     if not isinstance(description, str):
@@ -125,7 +169,9 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
         if section == "topology":
             kind = body.get("kind", "static")
             if not isinstance(kind, str) or kind not in TOPOLOGY_DEFAULTS:
-                raise ConfigError(f"topology.kind must be one of {sorted(TOPOLOGY_DEFAULTS)}, got {kind!r}")
+                raise ConfigError(
+                    f"topology.kind must be one of {sorted(TOPOLOGY_DEFAULTS)}, got {show(kind)}"
+                )
             allowed = {"kind", *TOPOLOGY_DEFAULTS[kind], *_REQUIRED.get(kind, ())}
             _keys("topology", body, allowed)
             out["topology"] = {"kind": kind, **copy.deepcopy(TOPOLOGY_DEFAULTS[kind])}
@@ -149,15 +195,20 @@ def _sweep(value: Any) -> dict[str, list[Any]]:
     out = {}
     for key, values in body.items():
         if not isinstance(key, str) or "." not in key:
-            raise ConfigError(f'sweep keys must be dotted field paths like "channel.loss.p", got {key!r}')
+            raise ConfigError(f'sweep keys must be dotted field paths like "channel.loss.p", got {show(key)}')
         if not isinstance(values, list | tuple) or len(values) == 0:
-            raise ConfigError(f"sweep.{key} must be a non-empty list of values")
+            raise ConfigError(f"sweep.{_clip(key)} must be a non-empty list of values")
         out[key] = list(values)
     return out
 
 
-def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.random.Generator) -> np.ndarray:
-    """A number, a list per node, {uniform = [lo, hi]} or {normal = [mean, std]} (references get 0)."""
+def _per_node(
+    field: str, value: Any, n: int, references: list[int], gen: np.random.Generator, bound: float, unit: str
+) -> np.ndarray:
+    """A number, a list per node, {uniform = [lo, hi]} or {normal = [mean, std]} (references get 0).
+
+    Given values and distribution parameters lie within ±``bound`` (so do drawn values).
+    """
     if isinstance(value, Mapping):
         if len(value) != 1 or next(iter(value)) not in ("uniform", "normal"):
             raise ConfigError(
@@ -167,19 +218,21 @@ def _per_node(field: str, value: Any, n: int, references: list[int], gen: np.ran
         dist, params = next(iter(value.items()))
         if not isinstance(params, list | tuple) or len(params) != 2:
             raise ConfigError(f"{field}.{dist} must be a pair of numbers")
-        a, b = (check_finite(f"{field}.{dist}[{i}]", x) for i, x in enumerate(params))
+        a, b = (check_bounded(f"{field}.{dist}[{i}]", x, bound, unit) for i, x in enumerate(params))
         if dist == "uniform" and a > b:
             raise ConfigError(f"{field}.uniform must have lo <= hi, got {[a, b]}")
         if dist == "normal" and b < 0:
             raise ConfigError(f"{field}.normal must have std >= 0, got {b}")
         out = gen.uniform(a, b, n) if dist == "uniform" else gen.normal(a, b, n)
         out[references] = 0.0
+        for i, x in enumerate(out.tolist()):
+            check_bounded(f"{field}[{i}] (drawn from {dist} = {[a, b]})", x, bound, unit)
         return out
     if isinstance(value, list | tuple):
         if len(value) != n:
             raise ConfigError(f"{field} must have one value per node ({n}), got {len(value)}")
-        return np.array([check_finite(f"{field}[{i}]", x) for i, x in enumerate(value)])
-    return np.full(n, check_finite(field, value))
+        return np.array([check_bounded(f"{field}[{i}]", x, bound, unit) for i, x in enumerate(value)])
+    return np.full(n, check_bounded(field, value, bound, unit))
 
 
 def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]]:
@@ -188,7 +241,7 @@ def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]]:
     out = []
     for i, e in enumerate(value):
         if not isinstance(e, list | tuple) or len(e) != 2:
-            raise ConfigError(f"{field}[{i}] must be a pair [u, v], got {e!r}")
+            raise ConfigError(f"{field}[{i}] must be a pair [u, v], got {show(e)}")
         u, v = (check_int(f"{field}[{i}][{j}]", x, minimum=0) for j, x in enumerate(e))
         for node in (u, v):
             if node >= n:
@@ -197,10 +250,10 @@ def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]]:
     return out
 
 
-def _pair(field: str, value: Any, check: Any = check_positive) -> tuple[float, float]:
+def _pair(field: str, value: Any, check: Any = check_positive, **bounds: Any) -> tuple[float, float]:
     if not isinstance(value, list | tuple) or len(value) != 2:
-        raise ConfigError(f"{field} must be a pair [a, b], got {value!r}")
-    return check(f"{field}[0]", value[0]), check(f"{field}[1]", value[1])
+        raise ConfigError(f"{field} must be a pair [a, b], got {show(value)}")
+    return check(f"{field}[0]", value[0], **bounds), check(f"{field}[1]", value[1], **bounds)
 
 
 def _construct(field: str, cls: type, params: Mapping[str, Any], label: str) -> Any:
@@ -217,16 +270,39 @@ def _construct(field: str, cls: type, params: Mapping[str, Any], label: str) -> 
         return cls(**params)
     except ConfigError as exc:
         msg = str(exc)
-        raise ConfigError(msg if msg.startswith(field) else f"{field}.{msg}") from None
+        head, _, last = field.rpartition(".")
+        if msg.startswith(field):
+            pass
+        elif msg.startswith(f"{last}.") and head:  # the model names itself ("drift.step_std_ppm")
+            msg = f"{head}.{msg}"
+        else:
+            msg = f"{field}.{msg}" if msg[:1].isalpha() else f"{field}: {msg}"
+        raise ConfigError(msg) from None
 
 
 def _model(field: str, spec: Any, kinds: Mapping[str, type]) -> Any:
     spec = _table(field, spec)
     kind = spec.get("kind")
     if not isinstance(kind, str) or kind not in kinds:
-        raise ConfigError(f"{field}.kind must be one of {sorted(kinds)}, got {kind!r}")
+        raise ConfigError(f"{field}.kind must be one of {sorted(kinds)}, got {show(kind)}")
     params = {k: v for k, v in spec.items() if k != "kind"}
-    return _construct(field, kinds[kind], params, f" for kind = {kind!r}")
+    model = _construct(field, kinds[kind], params, f" for kind = {kind!r}")
+    if isinstance(model, DelayModel):
+        _check_delay(field, model, params)
+    return model
+
+
+def _check_delay(field: str, model: DelayModel, params: Mapping[str, Any]) -> None:
+    """Every time parameter, the mean and the standard deviation within ``MAX_TIME_S``."""
+    for key, value in params.items():
+        if key.endswith("_s") and not (key == "high_s" and value == math.inf):
+            check_bounded(f"{field}.{key}", value, MAX_TIME_S, " s")
+    mean, var = float(model.mean), float(model.variance)
+    if not (abs(mean) <= MAX_TIME_S and 0 <= var <= MAX_TIME_S**2):
+        raise ConfigError(
+            f"{field}: the delay's mean {mean:g} s and std {math.sqrt(abs(var)):g} s "
+            f"must be <= {MAX_TIME_S:g} s"
+        )
 
 
 _DELAYS = {
@@ -250,7 +326,7 @@ def _drift(spec: Any) -> Drift | None:
 
 def _bool(field: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ConfigError(f"{field} must be true or false, got {value!r}")
+        raise ConfigError(f"{field} must be true or false, got {show(value)}")
     return value
 
 
@@ -261,30 +337,36 @@ def _validate(m: dict[str, Any], n: int) -> None:
     check_int("run.seed", r["seed"], minimum=0)
     check_int("run.batch_runs", r["batch_runs"], minimum=1)
     if r["engine"] not in _ENGINES:
-        raise ConfigError(f"run.engine must be 'des' or 'fast', got {r['engine']!r}")
+        raise ConfigError(f"run.engine must be 'des' or 'fast', got {show(r['engine'])}")
     est = m["estimator"]
-    check_int("estimator.iterations", est["iterations"], minimum=1)
-    check_positive("estimator.iteration_s", est["iteration_s"])
+    iterations = check_int("estimator.iterations", est["iterations"], minimum=1)
+    check_count("estimator.iterations", iterations, "iterations", "use fewer estimator.iterations")
+    iteration_s = check_positive("estimator.iteration_s", est["iteration_s"], maximum=MAX_TIME_S, unit=" s")
+    if iterations * iteration_s > MAX_TIME_S:
+        raise ConfigError(
+            f"estimator: the horizon iterations·iteration_s = {iterations * iteration_s:g} s "
+            f"must be <= {MAX_TIME_S:g} s"
+        )
     check_int("estimator.k0", est["k0"], minimum=0)
-    check_finite("estimator.initial_log_skew", est["initial_log_skew"])
-    check_finite("estimator.initial_offset", est["initial_offset"])
+    check_bounded("estimator.initial_log_skew", est["initial_log_skew"], 1.0)
+    check_bounded("estimator.initial_offset", est["initial_offset"], MAX_TIME_S, " s")
     if est["weights"] not in ("unit", "inverse_variance") and not callable(est["weights"]):
         raise ConfigError(
-            f"estimator.weights must be 'unit', 'inverse_variance' or a callable, got {est['weights']!r}"
+            f"estimator.weights must be 'unit', 'inverse_variance' or a callable, got {show(est['weights'])}"
         )
     if est["offset_model"] not in ("paper", "skew_compensated"):
         raise ConfigError(
-            f"estimator.offset_model must be 'paper' or 'skew_compensated', got {est['offset_model']!r}"
+            f"estimator.offset_model must be 'paper' or 'skew_compensated', got {show(est['offset_model'])}"
         )
-    check_finite("measurement.noise_mean", m["measurement"]["noise_mean"])
-    check_nonnegative("measurement.noise_var", m["measurement"]["noise_var"])
+    check_bounded("measurement.noise_mean", m["measurement"]["noise_mean"], 1.0)
+    check_nonnegative("measurement.noise_var", m["measurement"]["noise_var"], maximum=1.0)
     sync = m["sync"]
     rounds = check_int("sync.rounds", sync["rounds"], minimum=1)
     check_int("sync.min_rounds", sync["min_rounds"], minimum=1)
     if sync["min_rounds"] > rounds:
         raise ConfigError(f"sync.min_rounds must be <= sync.rounds, got {sync['min_rounds']} > {rounds}")
-    spacing = check_positive("sync.spacing_s", sync["spacing_s"])
-    start = check_nonnegative("sync.start_s", sync["start_s"])
+    spacing = check_positive("sync.spacing_s", sync["spacing_s"], maximum=MAX_TIME_S, unit=" s")
+    start = check_nonnegative("sync.start_s", sync["start_s"], maximum=MAX_TIME_S, unit=" s")
     if start + rounds * spacing >= est["iteration_s"]:
         raise ConfigError(
             f"sync: start_s + rounds·spacing_s = {start + rounds * spacing:g} s must be < "
@@ -295,8 +377,8 @@ def _validate(m: dict[str, Any], n: int) -> None:
     _model("channel.delay", ch["delay"], _DELAYS)
     _model("channel.loss", ch["loss"], _LOSSES)
     clk = m["clocks"]
-    check_nonnegative("clocks.resolution_s", clk["resolution_s"])
-    check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"])
+    check_nonnegative("clocks.resolution_s", clk["resolution_s"], maximum=MAX_TIME_S, unit=" s")
+    check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"], maximum=MAX_TIME_S, unit=" s")
     _drift(clk["drift"])
     for key, value in m["record"].items():
         _bool(f"record.{key}", value)
@@ -317,21 +399,80 @@ def _validate(m: dict[str, Any], n: int) -> None:
         for i, g in enumerate(top["graphs"]):
             _edges(f"topology.graphs[{i}]", g, n)
         if top["dwell_s"] is not None:
-            check_positive("topology.dwell_s", top["dwell_s"])
+            check_positive("topology.dwell_s", top["dwell_s"], maximum=MAX_TIME_S, unit=" s")
     else:
-        _pair("topology.area_m", top["area_m"])
-        check_positive("topology.range_m", top["range_m"])
+        _pair("topology.area_m", top["area_m"], maximum=MAX_LENGTH_M, unit=" m")
+        check_positive("topology.range_m", top["range_m"], maximum=MAX_LENGTH_M, unit=" m")
         check_probability("topology.failure_p", top["failure_p"])
         if top["snapshot_s"] is not None:
-            check_positive("topology.snapshot_s", top["snapshot_s"])
+            check_positive("topology.snapshot_s", top["snapshot_s"], maximum=MAX_TIME_S, unit=" s")
         if top["kind"] == "rwp":
-            lo, hi = _pair("topology.speed_mps", top["speed_mps"])
+            lo, hi = _pair("topology.speed_mps", top["speed_mps"], maximum=MAX_SPEED_MPS, unit=" m/s")
             if lo > hi:
                 raise ConfigError(f"topology.speed_mps must have min <= max, got {[lo, hi]}")
-            check_nonnegative("topology.pause_s", top["pause_s"])
+            check_nonnegative("topology.pause_s", top["pause_s"], maximum=MAX_TIME_S, unit=" s")
         else:
-            check_nonnegative("topology.step_std_m", top["step_std_m"])
-            check_positive("topology.step_s", top["step_s"])
+            check_nonnegative("topology.step_std_m", top["step_std_m"], maximum=MAX_LENGTH_M, unit=" m")
+            check_positive("topology.step_s", top["step_s"], maximum=MAX_TIME_S, unit=" s")
+
+
+def _check_scales(m: dict[str, Any], skews_ppm: np.ndarray, offsets_s: np.ndarray, refs: list[int]) -> None:
+    """Periods against float64 resolution and the event budget (``check_period``, ``check_count``).
+
+    Global-time periods (topology, drift) are measured against the horizon (K + 1)·T/α_min
+    (the des runs to (K + ½)·T/α_min); the clocks' local periods against the largest
+    reading max|β| + α_max·horizon. Skews lie within the drift bounds.
+    """
+    est, top, clk, sync = m["estimator"], m["topology"], m["clocks"], m["sync"]
+    alpha = 1 + skews_ppm * 1e-6
+    horizon = (est["iterations"] + 1) * float(est["iteration_s"]) / float(alpha.min())
+    at_horizon, over = f"at the horizon {horizon:.4g} s", f"over the horizon {horizon:.4g} s"
+    periods = []  # (field, period, what is counted)
+    if top["kind"] == "markov" and top["dwell_s"] is not None:
+        periods.append(("topology.dwell_s", top["dwell_s"], "Markov steps"))
+    if top["kind"] in ("rwp", "random_walk") and top["snapshot_s"] is not None:
+        periods.append(("topology.snapshot_s", top["snapshot_s"], "snapshots"))
+    if top["kind"] == "random_walk":
+        periods.append(("topology.step_s", top["step_s"], "walk steps"))
+    drift = _drift(clk["drift"])
+    if drift is not None:
+        periods.append(("clocks.drift.change_interval_s", drift.change_interval_s, "drift segments"))
+        low, high = drift.bounds_ppm
+        for u, ppm in enumerate(skews_ppm.tolist()):
+            if u not in refs and not low <= ppm <= high:
+                raise ConfigError(
+                    f"network.skew_ppm[{u}] = {ppm:g} lies outside clocks.drift.bounds_ppm {[low, high]}"
+                )
+    for field, period, what in periods:
+        check_period(field, float(period), horizon, at_horizon)
+        check_count(
+            field,
+            horizon / period,
+            f"{what} {over}",
+            f"use a larger {field} or fewer estimator.iterations",
+        )
+    if top["kind"] == "rwp":
+        from mobility.formulas import mean_leg_length, rwp_mean_speed
+
+        leg_m = mean_leg_length(*map(float, top["area_m"]))
+        v_min, v_max = map(float, top["speed_mps"])
+        cycle_s = leg_m / rwp_mean_speed(leg_m, v_min, v_max, float(top["pause_s"]))
+        check_count(
+            "topology",
+            horizon / cycle_s,
+            f"RWP legs per node {over}",
+            "use a larger topology.area_m, lower topology.speed_mps or a longer topology.pause_s",
+        )
+    reading = float(np.abs(offsets_s).max()) + float(alpha.max()) * horizon
+    where = f"of the clocks, whose readings reach {reading:.4g} s"
+    local = [("estimator.iteration_s", est["iteration_s"]), ("sync.spacing_s", sync["spacing_s"])]
+    local += [
+        (f, v)
+        for f, v in (("sync.start_s", sync["start_s"]), ("clocks.resolution_s", clk["resolution_s"]))
+        if v > 0
+    ]
+    for field, period in local:
+        check_period(field, float(period), reading, where)
 
 
 def _freeze(value: Any) -> Any:
@@ -368,6 +509,8 @@ class Scenario:
         merged = _merge(spec)
         net = merged["network"]
         n = check_int("network.nodes", net["nodes"], minimum=1)
+        if n > MAX_NODES:
+            raise ConfigError(f"network.nodes must be <= {MAX_NODES:.0e}, got {show(n)}")
         refs = net["references"]
         if not isinstance(refs, list | tuple) or len(refs) == 0:
             raise ConfigError("network.references: the problem is indeterminate without a reference node")
@@ -375,13 +518,16 @@ class Scenario:
             check_int(f"network.references[{i}]", r, minimum=0)
             if r >= n:
                 raise ConfigError(f"network.references[{i}] = {r} is not a node id (0..{n - 1})")
+            if r in refs[:i]:
+                raise ConfigError(f"network.references[{i}] = {r} repeats a reference; list each node once")
         _validate(merged, n)
+        if not isinstance(seed, np.random.SeedSequence):
+            check_int("seed", seed, minimum=0)
         gen = rng.generator(seed, "scenario", "clocks")
         refs_list = [int(r) for r in refs]
-        skews = _per_node("network.skew_ppm", net["skew_ppm"], n, refs_list, gen)
-        if (skews <= -1e6).any():
-            raise ConfigError("network.skew_ppm must be > -1e6 (a clock rate α = 1 + skew·1e-6 > 0)")
-        offsets = _per_node("network.offset_s", net["offset_s"], n, refs_list, gen)
+        skews = _per_node("network.skew_ppm", net["skew_ppm"], n, refs_list, gen, MAX_SKEW_PPM, " ppm")
+        offsets = _per_node("network.offset_s", net["offset_s"], n, refs_list, gen, MAX_TIME_S, " s")
+        _check_scales(merged, skews, offsets, refs_list)
         scenario = cls(_freeze(merged), n, tuple(refs_list), tuple(skews.tolist()), tuple(offsets.tolist()))
         scenario.topology(replicas=1, seed=0)  # the providers check the rest (P, initial, …)
         return scenario
@@ -506,10 +652,18 @@ def builtin_scenarios() -> dict[str, str]:
 
 
 def _read_toml(path: Path | Any, label: str) -> dict[str, Any]:
+    label = _clip(label)
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{label}: not valid TOML ({exc})") from None
+        raise ConfigError(f"{label}: not valid TOML ({_clip(exc)})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{label}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
+            "a scenario is a UTF-8 TOML file"
+        ) from None
+    except RecursionError:
+        raise ConfigError(f"{label}: not valid TOML for a scenario (values nested too deep)") from None
     except OSError as exc:
         raise ConfigError(f"{label}: cannot read ({exc.strerror})") from None
 
@@ -527,14 +681,14 @@ def set_field(spec: Mapping[str, Any], path: str, value: Any) -> dict[str, Any]:
     out = copy.deepcopy(dict(spec))
     parts = path.split(".")
     if not path or any(not p for p in parts):
-        raise ConfigError(f"field path must be dotted names like channel.loss.p, got {path!r}")
+        raise ConfigError(f"field path must be dotted names like channel.loss.p, got {show(path)}")
     node = out
     for i, part in enumerate(parts[:-1]):
         nxt = node.get(part)
         if nxt is None:
             nxt = node[part] = {}
         elif not isinstance(nxt, Mapping):
-            raise ConfigError(f"{'.'.join(parts[: i + 1])} is not a table, cannot set {path}")
+            raise ConfigError(f"{_clip('.'.join(parts[: i + 1]))} is not a table, cannot set {_clip(path)}")
         else:
             nxt = node[part] = dict(nxt)
         node = nxt
@@ -563,14 +717,19 @@ def load_scenario(
         path = Path(source)
         if isinstance(source, str) and source in names:
             spec = _read_toml(_builtin_dir() / f"{source}.toml", source)
-        elif path.suffix == ".toml" or path.exists():
-            if not path.is_file():
-                raise ConfigError(
-                    f"scenario file {path} {'is not a file' if path.exists() else 'does not exist'}"
-                )
-            spec = _read_toml(path, str(path))
         else:
-            raise ConfigError(f"unknown scenario {str(source)!r}{_suggest(source, names)}")
+            try:
+                exists, is_file = path.exists(), path.is_file()
+            except OSError as exc:  # e.g. a name too long for the file system
+                raise ConfigError(f"scenario {show(str(source))}: cannot read ({exc.strerror})") from None
+            if path.suffix == ".toml" or exists:
+                if not is_file:
+                    raise ConfigError(
+                        f"scenario file {_clip(path)} {'is not a file' if exists else 'does not exist'}"
+                    )
+                spec = _read_toml(path, str(path))
+            else:
+                raise ConfigError(f"unknown scenario {show(str(source))}{_suggest(source, names)}")
     else:
         raise ConfigError(f"scenario must be a name, a .toml path or a dict, got {type(source).__name__}")
     for key, value in (overrides or {}).items():
@@ -579,5 +738,5 @@ def load_scenario(
         run = spec.get("run", {})
         seed = run.get("seed", 0) if isinstance(run, Mapping) else 0
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"run.seed must be an integer >= 0, got {seed!r}")
+            raise ConfigError(f"run.seed must be an integer >= 0, got {show(seed)}")
     return Scenario.from_dict(spec, seed)

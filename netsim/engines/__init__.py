@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from netsim.scenario import Scenario, load_scenario
-from netsim.validate import ConfigError, check_int
+from netsim.validate import ConfigError, check_int, show
 
 __all__ = ["Results", "run", "run_batch", "TABLES"]
 
@@ -52,11 +52,19 @@ def run(
     Run r's randomness comes from the streams of its batch (fast: ``batch_runs`` runs
     advanced together; des: one run per world), so the tables for given (seed, runs,
     batch_runs) never depend on how the work is spread.
+
+    One scenario, one point: a scenario with a non-empty ``sweep`` table is refused (it
+    is a grid; ``netsim.experiment.Experiment`` or ``clocknet run`` runs and validates it).
     """
     if seed is not None:
         seed = _check_seed(seed)
     # a dict draws its distribution-valued clocks from the run seed (default: its run.seed)
     spec = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, seed=seed)
+    if spec.spec["sweep"]:
+        raise ConfigError(
+            f"sweep: netsim.run runs one scenario, this one sweeps {show(list(spec.spec['sweep']))}; "
+            "use netsim.experiment.Experiment (or clocknet run) for a grid"
+        )
     defaults = spec.section("run")
     runs = check_int("runs", defaults["runs"] if runs is None else runs, minimum=1)
     return run_batch(

@@ -50,7 +50,7 @@ CASES = [
         with_("network.skew_ppm", {"normal": [0, 10, 3]}),
         "network.skew_ppm.normal must be a pair of numbers",
     ),
-    (with_("network.skew_ppm", -2e6), "network.skew_ppm must be > -1e6 (a clock rate α = 1 + skew·1e-6 > 0)"),
+    (with_("network.skew_ppm", -2e6), "network.skew_ppm must lie within ±100000 ppm, got -2e+06 ppm"),
     (
         with_("topology.transition", [[0.3, 0.0, 0.7], [0.1, 0.5, 0.5], [0.0, 0.5, 0.5]]),
         "topology.transition[1] sums to 1.1, must sum to 1",
