@@ -62,6 +62,11 @@ def _parser() -> argparse.ArgumentParser:
         help="a grid axis, e.g. channel.loss.p=[0, 0.1]",
     )
     run.add_argument("--out", help="results directory (default: results/<scenario>)")
+    run.add_argument(
+        "--max-memory",
+        metavar="SIZE",
+        help="peak memory per task, e.g. 4G (default: the free memory's share per core)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--no-report", action="store_true", help="skip the report")
 
@@ -100,6 +105,7 @@ def _scenarios(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> None:
+    from netsim.cost import format_bytes
     from netsim.experiment import Experiment, check_executor, open_out
 
     check_executor(args.executor, args.workers, args.address)
@@ -110,11 +116,17 @@ def _run(args: argparse.Namespace) -> None:
     from netsim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, overrides=_overrides(args.set), seed=args.seed)
-    exp = Experiment(scenario, runs=args.runs, seed=args.seed, engine=args.engine, grid=grid)
+    exp = Experiment(
+        scenario, runs=args.runs, seed=args.seed, engine=args.engine, grid=grid, max_memory=args.max_memory
+    )
     name = Path(args.scenario).stem
     out = Path(args.out) if args.out else Path("results") / name
     open_out(out)
-    print(f"{name}: {exp.runs} runs × {len(exp.points)} point(s) on the {exp.engine} engine → {out}")
+    need = exp.estimate_cost()
+    print(
+        f"{name}: {exp.runs} runs × {len(exp.points)} point(s) on the {exp.engine} engine → {out} "
+        f"(≈ {format_bytes(need.table_bytes)} of tables, {len(exp.tasks)} tasks)"
+    )
     exp.run(out, executor=args.executor, workers=args.workers, address=args.address, quiet=args.quiet)
     if not args.no_report:
         from analysis.report import write_report

@@ -19,12 +19,12 @@ the workers or the order — so a repaired folder equals an uninterrupted run.
 
 from __future__ import annotations
 
-import copy
 import itertools
 import json
 import math
 import os
 import platform
+import shutil
 import signal
 import socket
 import sys
@@ -112,7 +112,7 @@ def _versions() -> dict[str, str]:
 
 
 def _execute(
-    spec: dict[str, Any],
+    scenario: Scenario,
     seed: np.random.SeedSequence,
     engine: str,
     batch_runs: int,
@@ -128,7 +128,6 @@ def _execute(
     if watch_pid is not None:
         _watch_parent(watch_pid)
     t0 = time.perf_counter()
-    scenario = Scenario.from_dict(spec)
     results = run_batch(scenario, task.start, task.stop, seed=seed, engine=engine, batch_runs=batch_runs)
     final = Path(out) / task.name
     tmp = final.with_name(f".{final.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
@@ -358,7 +357,7 @@ class Experiment:
         """What fixes the tables: a directory holds one experiment."""
         if self._identity is None:
             self._identity = self._make_identity()
-        return copy.deepcopy(self._identity)
+        return self._identity  # shared: read, never mutated
 
     def _make_identity(self) -> dict[str, Any]:
         try:
@@ -380,6 +379,10 @@ class Experiment:
             ) from None
         return json.loads(text)
 
+    @property
+    def experiment_id(self) -> str:
+        return store.experiment_id(self.identity())
+
     def point_seed(self, point: int) -> np.random.SeedSequence:
         return rng.seed_sequence(self.seed, "point", point)
 
@@ -388,7 +391,8 @@ class Experiment:
         return self._unfinished(Path(out), self.tasks)
 
     def _unfinished(self, out: Path, tasks: Sequence[Task], deep: bool = True) -> list[Task]:
-        folder = store.Folder(out, {"identity": self.identity(), "labels": self.labels}, deep=deep)
+        manifest = {"identity": self.identity(), "labels": self.labels, "experiment_id": self.experiment_id}
+        folder = store.Folder(out, manifest, deep=deep)
         return [t for t in tasks if folder.problem(t.point, t.batch) is not None]
 
     def _new_manifest(self) -> dict[str, Any]:
@@ -396,11 +400,27 @@ class Experiment:
         return {
             "identity": identity,
             "experiment_id": store.experiment_id(identity),
+            "cost": self._cost_summary(),
             "labels": self.labels,
             "batches_per_point": len(self.tasks) // max(len(self.points), 1),
             "versions": _versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "timing": {"sessions": []},
+        }
+
+    def _cost_summary(self) -> dict[str, Any]:
+        total = self.estimate_cost()
+        task = max(
+            (cost.estimate(p, self.task_runs, self.engine, self.batch_runs) for p in self.points),
+            key=lambda c: c.peak_bytes,
+        )
+        return {
+            "rows": {k: int(v) for k, v in total.rows.items()},
+            "table_bytes": int(total.table_bytes),
+            "events": int(total.events),
+            "compute_s": total.seconds,
+            "task_peak_bytes": int(task.peak_bytes),
+            "memory_budget_bytes": None if (b := self.memory_budget()) is None else int(b),
         }
 
     def _prepare(self, out: Path) -> dict[str, Any]:
@@ -413,6 +433,11 @@ class Experiment:
         except ConfigError:
             manifest = None
         if manifest is not None:
+            old = manifest.get("identity", {})
+            if self._auto_task_runs and {**old, "task_runs": self.task_runs} == identity:
+                # the folder was laid out under another memory budget: keep its layout
+                self._layout(self._size_tasks(int(old["task_runs"])))
+                identity = self.identity()
             if manifest.get("identity") != identity:
                 diff = _differences(manifest.get("identity", {}), identity)
                 shown = ", ".join(diff[:3]) + (f" and {len(diff) - 3} more" if len(diff) > 3 else "")
@@ -466,11 +491,26 @@ class Experiment:
         with store.Lock(out):
             return self._run_locked(out, executor, workers, address, quiet)
 
+    def _check_disk(self, out: Path, todo: Sequence[Task]) -> None:
+        """Refuse batches whose Parquet files clearly cannot fit on ``out``'s disk."""
+        need = sum(
+            cost.estimate(self.points[t.point], t.stop - t.start, self.engine, self.batch_runs).parquet_bytes
+            for t in todo
+        )
+        free = shutil.disk_usage(out).free
+        if need > free:
+            raise ConfigError(
+                f"out: the pending batches need ≈ {cost.format_bytes(need)} of disk, "
+                f"{cost.format_bytes(free)} free on {_short(out)}; free space, choose another --out, "
+                "or keep fewer tables (record.*)"
+            )
+
     def _run_locked(
         self, out: Path, executor: str, workers: int | None, address: str | None, quiet: bool
     ) -> Path:
         manifest = self._prepare(out)
         todo = self.pending(out)
+        self._check_disk(out, todo)
         t0 = time.perf_counter()
         total = sum(t.stop - t.start for t in self.tasks)
         bar = _progress(total, total - sum(t.stop - t.start for t in todo), quiet)
@@ -504,13 +544,12 @@ class Experiment:
     def _dispatch(
         self, todo: list[Task], out: Path, executor: str, workers: int | None, address: str | None
     ) -> Iterator[tuple[Task, float]]:
-        specs = [p.to_dict(resolved=True) for p in self.points]  # once per point, not per task
-        exp_id = store.experiment_id(self.identity())
+        exp_id = self.experiment_id
         local = executor != "dask" or address is None  # workers on this machine watch this process
         watch = os.getpid() if local and executor == "dask" else None  # pool workers watch via their init
         args = [
             (
-                specs[t.point],
+                self.points[t.point],
                 self.point_seed(t.point),
                 self.engine,
                 self.batch_runs,

@@ -122,17 +122,28 @@ def _clip(key: Any) -> str:
 
 def _check_depth(spec: Mapping[str, Any]) -> None:
     """Refuse values nested deeper than ``_MAX_DEPTH`` (no scenario field needs more than 6)."""
-    stack: list[tuple[Any, str, int]] = [(spec, "scenario", 0)]
-    while stack:
-        value, path, depth = stack.pop()
-        if depth > _MAX_DEPTH:
-            raise ConfigError(f"{path}: values nested deeper than {_MAX_DEPTH} levels")
-        if isinstance(value, Mapping):
-            stack.extend(
-                (v, f"{path}.{_clip(k)}" if depth else _clip(k), depth + 1) for k, v in value.items()
-            )
-        elif isinstance(value, list | tuple):
-            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(value))
+    path = _too_deep(spec, 0)
+    if path is not None:
+        text = "".join(f"[{k}]" if isinstance(k, int) else f".{_clip(k)}" for k in path).lstrip(".")
+        raise ConfigError(f"{text or 'scenario'}: values nested deeper than {_MAX_DEPTH} levels")
+
+
+def _too_deep(value: Any, depth: int) -> list[Any] | None:
+    """The keys down to the first value deeper than ``_MAX_DEPTH``, or None (containers only visited)."""
+    if isinstance(value, Mapping):
+        items: Any = value.items()
+    elif isinstance(value, list | tuple):
+        items = enumerate(value)
+    else:
+        return None
+    for key, child in items:
+        if depth + 1 > _MAX_DEPTH:
+            return [key]
+        if isinstance(child, Mapping | list | tuple):
+            found = _too_deep(child, depth + 1)
+            if found is not None:
+                return [key, *found]
+    return None
 
 
 def _suggest(word: Any, known: Any) -> str:
@@ -181,7 +192,7 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
         else:
             _keys(section, body, set(DEFAULTS[section]) | ({"nodes"} if section == "network" else set()))
         for key, value in body.items():
-            out[section][key] = copy.deepcopy(value) if not callable(value) else value
+            out[section][key] = value  # not copied: read here, then frozen (copied) into the Scenario
     if "nodes" not in out["network"]:
         raise ConfigError("network.nodes is required")
     out["description"] = description
@@ -235,9 +246,12 @@ def _per_node(
     return np.full(n, check_bounded(field, value, bound, unit))
 
 
-def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]]:
+def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]] | np.ndarray:
     if not isinstance(value, list | tuple):
         raise ConfigError(f"{field} must be a list of [u, v] pairs")
+    fast = _int_pairs(value)
+    if fast is not None and (len(fast) == 0 or (fast.min() >= 0 and fast.max() < n)):
+        return fast  # a well-formed list, checked at numpy speed (big edge lists)
     out = []
     for i, e in enumerate(value):
         if not isinstance(e, list | tuple) or len(e) != 2:
@@ -248,6 +262,17 @@ def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]]:
                 raise ConfigError(f"{field}[{i}] names node {node}, but network.nodes = {n} (ids 0..{n - 1})")
         out.append((u, v))
     return out
+
+
+def _int_pairs(value: Any) -> np.ndarray | None:
+    """``value`` as an (m, 2) int64 array if it is plainly a list of integer pairs, else None."""
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError, OverflowError):
+        return None
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.dtype.kind not in "iu":
+        return None
+    return arr.astype(np.int64, copy=False)
 
 
 def _pair(field: str, value: Any, check: Any = check_positive, **bounds: Any) -> tuple[float, float]:
@@ -475,21 +500,28 @@ def _check_scales(m: dict[str, Any], skews_ppm: np.ndarray, offsets_s: np.ndarra
         check_period(field, float(period), reading, where)
 
 
+_SCALARS = frozenset({int, float, str, bool, type(None)})
+
+
 def _freeze(value: Any) -> Any:
     """Read-only copy: mappings become MappingProxyType, lists become tuples."""
+    if type(value) in (list, tuple) or isinstance(value, list | tuple):
+        if all(type(v) in _SCALARS for v in value):  # a leaf list (e.g. one edge): copied in C
+            return tuple(value)
+        return tuple(_freeze(v) for v in value)
     if isinstance(value, Mapping):
         return MappingProxyType({k: _freeze(v) for k, v in value.items()})
-    if isinstance(value, list | tuple):
-        return tuple(_freeze(v) for v in value)
     return value
 
 
 def _thaw(value: Any) -> Any:
     """Plain dicts and lists again (JSON/TOML-ready)."""
+    if type(value) in (list, tuple) or isinstance(value, list | tuple):
+        if all(type(v) in _SCALARS for v in value):
+            return list(value)
+        return [_thaw(v) for v in value]
     if isinstance(value, Mapping):
         return {k: _thaw(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_thaw(v) for v in value]
     return value
 
 
@@ -532,8 +564,9 @@ class Scenario:
         scenario.topology(replicas=1, seed=0)  # the providers check the rest (P, initial, …)
         return scenario
 
-    def __reduce__(self) -> tuple[Any, ...]:  # picklable for process pools: the drawn clocks are kept
-        return (Scenario.from_dict, (self.to_dict(resolved=True),))
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Picklable for process pools and Dask: restored as validated, without validating again."""
+        return (_restore, (self.to_dict(), self.n_nodes, self.references, self.skew_ppm, self.offset_s))
 
     def to_dict(self, resolved: bool = False) -> dict[str, Any]:
         """The full spec as plain dicts; ``resolved`` writes the drawn skews and offsets in."""
@@ -631,6 +664,11 @@ class Scenario:
             raise ConfigError(f"topology.{exc}") from None
 
 
+def _restore(spec: dict[str, Any], n: int, refs: tuple[int, ...], skews: Any, offsets: Any) -> Scenario:
+    """A pickled Scenario: its spec was validated when it was built (trusted, not re-checked)."""
+    return Scenario(_freeze(spec), n, tuple(refs), tuple(skews), tuple(offsets))
+
+
 def as_scenario(scenario: Scenario | Mapping[str, Any], seed: int | np.random.SeedSequence = 0) -> Scenario:
     """A ``Scenario`` from a scenario or a nested dict."""
     return scenario if isinstance(scenario, Scenario) else Scenario.from_dict(scenario, seed)
@@ -677,8 +715,11 @@ def parse_value(text: str) -> Any:
 
 
 def set_field(spec: Mapping[str, Any], path: str, value: Any) -> dict[str, Any]:
-    """A copy of ``spec`` with the dotted ``path`` (e.g. ``channel.loss.p``) set to ``value``."""
-    out = copy.deepcopy(dict(spec))
+    """A copy of ``spec`` with the dotted ``path`` (e.g. ``channel.loss.p``) set to ``value``.
+
+    The tables along ``path`` are copied; the rest is shared with ``spec`` (not mutated).
+    """
+    out = dict(spec)
     parts = path.split(".")
     if not path or any(not p for p in parts):
         raise ConfigError(f"field path must be dotted names like channel.loss.p, got {show(path)}")

@@ -26,6 +26,7 @@ This module is part of the kernel: stdlib and pyarrow only, no SimPy, no scenari
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -86,8 +87,11 @@ def file_digest(path: Path) -> dict[str, Any]:
 def write_json(path: Path, data: Mapping[str, Any]) -> None:
     """Write JSON atomically (temporary file, fsync, rename)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    text = json.dumps(data, sort_keys=True)  # the C encoder: fast for big scenarios
+    if len(text) < 1_000_000:
+        text = json.dumps(data, indent=2, sort_keys=True)  # readable when small
     with tmp.open("w", encoding="utf-8") as f:
-        f.write(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        f.write(text + "\n")
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -268,7 +272,7 @@ class Folder:
     def identity(self) -> dict[str, Any]:
         return dict(self.manifest["identity"])
 
-    @property
+    @functools.cached_property
     def experiment_id(self) -> str:
         return str(self.manifest.get("experiment_id") or experiment_id(self.identity))
 

@@ -32,6 +32,12 @@ class Topology(Protocol):
 
 def canonical_edges(edges: Iterable[Any], n_nodes: int, *, name: str = "edges") -> np.ndarray:
     """Validate an undirected edge list: ids in [0, n), no self-loops; (m, 2), u < v, sorted, unique."""
+    fast = _int_array(edges)
+    if fast is not None and (len(fast) == 0 or (fast.min() >= 0 and fast.max() < n_nodes)):
+        if not (fast[:, 0] == fast[:, 1]).any():  # well formed: canonical at numpy speed
+            lo, hi = fast.min(axis=1), fast.max(axis=1)
+            key = np.unique(lo * n_nodes + hi)  # lexicographic (u, v) order as one int64 sort
+            return np.column_stack([key // n_nodes, key % n_nodes]).reshape(-1, 2)
     rows = [tuple(e) for e in edges]
     if any(len(r) != 2 for r in rows):
         raise ConfigError(f"{name} must be pairs (u, v), got {rows!r}")
@@ -47,17 +53,31 @@ def canonical_edges(edges: Iterable[Any], n_nodes: int, *, name: str = "edges") 
     return arr.reshape(-1, 2)
 
 
+def _int_array(edges: Any) -> np.ndarray | None:
+    """``edges`` as an (m, 2) int64 array if it plainly is one (lists or an array of ints), else None."""
+    if not isinstance(edges, list | tuple | np.ndarray):
+        return None
+    try:
+        arr = np.asarray(edges)
+    except (ValueError, TypeError, OverflowError):
+        return None
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.dtype.kind not in "iu":
+        return None
+    return arr.astype(np.int64, copy=False)
+
+
 class StaticTopology:
     """A fixed undirected graph on nodes 0..n_nodes−1."""
 
     def __init__(self, n_nodes: int, edges: Iterable[Any]) -> None:
         self._n = check_int("n_nodes", n_nodes, minimum=1)
         self._edges = canonical_edges(edges, self._n)
-        adjacency: list[list[int]] = [[] for _ in range(self._n)]
-        for u, v in self._edges.tolist():
-            adjacency[u].append(v)
-            adjacency[v].append(u)
-        self._neighbors = tuple(tuple(sorted(a)) for a in adjacency)
+        src = np.concatenate([self._edges[:, 0], self._edges[:, 1]])
+        dst = np.concatenate([self._edges[:, 1], self._edges[:, 0]])
+        order = np.lexsort((dst, src))  # by node, then neighbour: sorted neighbour lists
+        ends = np.cumsum(np.bincount(src, minlength=self._n)).tolist()
+        flat = dst[order].tolist()
+        self._neighbors = tuple(tuple(flat[a:b]) for a, b in zip([0, *ends[:-1]], ends))
 
     @classmethod
     def from_graph(cls, graph: Any) -> StaticTopology:

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from netsim import cost
 from netsim.scenario import Scenario, load_scenario
 from netsim.validate import ConfigError, check_int, show
 
@@ -55,6 +56,8 @@ def run(
 
     One scenario, one point: a scenario with a non-empty ``sweep`` table is refused (it
     is a grid; ``netsim.experiment.Experiment`` or ``clocknet run`` runs and validates it).
+    The tables are held in memory: what would not fit in the free memory (``netsim.cost``)
+    is refused before anything runs.
     """
     if seed is not None:
         seed = _check_seed(seed)
@@ -67,13 +70,27 @@ def run(
         )
     defaults = spec.section("run")
     runs = check_int("runs", defaults["runs"] if runs is None else runs, minimum=1)
+    engine = defaults["engine"] if engine is None else engine
+    batch_runs = check_int(
+        "batch_runs", defaults["batch_runs"] if batch_runs is None else batch_runs, minimum=1
+    )
+    if engine in ("fast", "des"):
+        need = cost.estimate(spec, runs, engine, batch_runs)
+        cost.check_compute(need, f"netsim.run of {runs} runs")
+        cost.check_memory(
+            need,
+            cost.available_memory(),
+            f"netsim.run of {runs} runs",
+            "use fewer runs, keep fewer tables (record.*), or netsim.experiment.Experiment, "
+            "which stores its batches on disk",
+        )
     return run_batch(
         spec,
         0,
         runs,
         seed=defaults["seed"] if seed is None else seed,
-        engine=defaults["engine"] if engine is None else engine,
-        batch_runs=defaults["batch_runs"] if batch_runs is None else batch_runs,
+        engine=engine,
+        batch_runs=batch_runs,
     )
 
 
