@@ -13,7 +13,8 @@ Top-level ``description`` (text) and these tables (units in the key names):
 * ``measurement`` (fast engine): noise_mean, noise_var.
 * ``estimator``: iterations, iteration_s, weights (unit | inverse_variance),
   offset_model (paper | skew_compensated), k0, initial_log_skew, initial_offset.
-* ``sync`` (des): rounds, min_rounds, spacing_s, start_s (after each boundary).
+* ``sync`` (des): rounds, min_rounds, spacing_s, start_s (after each boundary), window (the
+  pair's last sessions its fit uses; 1 = single-session), window_s (local age limit), fit (ls | min_delay).
 * ``channel`` (des): delay = {kind = constant|uniform|exponential|gamma|truncnormal, …},
   loss = {kind = none|bernoulli|gilbert_elliott, …}.
 * ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
@@ -75,7 +76,15 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "initial_log_skew": 0.0,
         "initial_offset": 0.0,
     },
-    "sync": {"rounds": 4, "min_rounds": 2, "spacing_s": 0.01, "start_s": 0.05},
+    "sync": {
+        "rounds": 4,
+        "min_rounds": 2,
+        "spacing_s": 0.01,
+        "start_s": 0.05,
+        "window": 64,
+        "window_s": None,
+        "fit": "min_delay",
+    },
     "channel": {"delay": {"kind": "constant", "delay_s": 1e-3}, "loss": {"kind": "none"}},
     "clocks": {"resolution_s": 0.0, "read_jitter_s": 0.0, "drift": "none"},
     "record": {"messages": True, "measurements": True, "estimates": True, "topology": True},
@@ -285,6 +294,11 @@ def _validate(m: dict[str, Any], n: int) -> None:
         raise ConfigError(f"sync.min_rounds must be <= sync.rounds, got {sync['min_rounds']} > {rounds}")
     spacing = check_positive("sync.spacing_s", sync["spacing_s"])
     start = check_nonnegative("sync.start_s", sync["start_s"])
+    check_int("sync.window", sync["window"], minimum=1)
+    if sync["window_s"] is not None:
+        check_positive("sync.window_s", sync["window_s"], allow_inf=True)
+    if sync["fit"] not in ("ls", "min_delay"):
+        raise ConfigError(f"sync.fit must be 'ls' or 'min_delay', got {sync['fit']!r}")
     if start + rounds * spacing >= est["iteration_s"]:
         raise ConfigError(
             f"sync: start_s + rounds·spacing_s = {start + rounds * spacing:g} s must be < "

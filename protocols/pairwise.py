@@ -8,18 +8,45 @@ symmetric one-way delay c (in u's clock units):
 
 ``estimate_pairwise`` solves these 2m equations for (a, b, c) by least squares. The
 estimator is a pure function: no SimPy, no clocks.
+
+A pair keeps the history of its complete rounds (``PairHistory``: the rounds of its last
+``window`` sessions, across encounters, pruned to ``window_s`` of the measuring node's
+local time) and ``estimate_rounds`` fits the whole history, so the skew is a slope over
+the history's span S: its noise falls as 1/S² in variance (FTSP's regression table).
+``fit = "ls"`` uses every round; ``fit = "min_delay"`` only the ⌈m/4⌉ rounds (at least
+``MIN_DELAY_ROUNDS``, or all when fewer) of least round-trip time
+(T4 − T1) − (T3 − T2), as NTP's clock filter and the maximum-likelihood estimators for
+exponential (queueing) delays do: in a low-RTT round both one-way delays are near their
+minimum, so its offset error (c_back − c_fwd)/2 is small. For i.i.d. exponential
+delays of scale θ the offset variance falls from θ²/(2m) (``ls``) to ≈ θ²/(8m) (the
+quartile; θ²/(12m) in the small-fraction limit), unbiased when the minimum delays are
+symmetric. The fit's own variance estimates come from the rounds it uses.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from netsim.validate import ConfigError
 
-__all__ = ["PairwiseEstimate", "estimate_pairwise"]
+__all__ = [
+    "FITS",
+    "MIN_DELAY_FRACTION",
+    "MIN_DELAY_ROUNDS",
+    "PairHistory",
+    "PairwiseEstimate",
+    "estimate_pairwise",
+    "estimate_rounds",
+    "least_delay_rounds",
+]
+
+FITS = ("ls", "min_delay")
+MIN_DELAY_FRACTION = 0.25  # ``min_delay`` fits the quarter of the rounds with least RTT …
+MIN_DELAY_ROUNDS = 4  # … but at least this many (all of them when fewer)
 
 
 @dataclass(frozen=True)
@@ -42,6 +69,17 @@ class PairwiseEstimate:
     offset_mid_s: float
     offset_mid_var: float
     rounds: int
+    alpha_offset_cov: float = math.nan  # Cov(α̂_uv, offset at the centroid)
+
+    def offset_var_at(self, tau_v_s: float) -> float:
+        """Var of the fitted offset τ_u − τ_v at v's clock reading ``tau_v_s`` (s²).
+
+        Var b_mid + d²·Var α̂ + 2d·Cov(α̂, b_mid), d = tau_v_s − τ̄_v: the centroid's
+        variance plus the slope's, extrapolated.
+        """
+        d = tau_v_s - self.tau_v_mid_s
+        var_a = self.log_alpha_var * self.alpha**2
+        return self.offset_mid_var + d * d * var_a + 2 * d * self.alpha_offset_cov
 
 
 def estimate_pairwise(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray, t4: np.ndarray) -> PairwiseEstimate:
@@ -88,4 +126,104 @@ def estimate_pairwise(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray, t4: np.nda
         offset_mid_s=float(b_mid),
         offset_mid_var=float(var_bmid),
         rounds=m,
+        alpha_offset_cov=float(cov_ab),
     )
+
+
+def least_delay_rounds(
+    t1: np.ndarray,
+    t2: np.ndarray,
+    t3: np.ndarray,
+    t4: np.ndarray,
+    fraction: float = MIN_DELAY_FRACTION,
+    minimum: int = MIN_DELAY_ROUNDS,
+) -> np.ndarray:
+    """Indices (in time order) of the max(⌈fraction·m⌉, minimum) rounds of least RTT.
+
+    RTT = (T4 − T1) − (T3 − T2): the two one-way delays in u's clock units, the
+    responder's turnaround removed (the skew's effect on it is ~1e-4 s × 1e-4).
+    Ties keep time order; all rounds when m ≤ minimum.
+    """
+    t1, t2, t3, t4 = (np.asarray(x, dtype=float) for x in (t1, t2, t3, t4))
+    m = len(t1)
+    keep = max(math.ceil(fraction * m), minimum)
+    if keep >= m:
+        return np.arange(m)
+    rtt = (t4 - t1) - (t3 - t2)
+    return np.sort(np.argsort(rtt, kind="stable")[:keep])
+
+
+def estimate_rounds(
+    t1: np.ndarray, t2: np.ndarray, t3: np.ndarray, t4: np.ndarray, fit: str = "ls"
+) -> PairwiseEstimate:
+    """α̂_uv, β̂_uv from a window of complete rounds: ``ls`` on all, ``min_delay`` on the least-RTT ones.
+
+    ``rounds`` of the result is the number of rounds the fit used.
+    """
+    if fit == "ls":
+        return estimate_pairwise(t1, t2, t3, t4)
+    if fit != "min_delay":
+        raise ConfigError(f"fit must be one of {list(FITS)}, got {fit!r}")
+    t1, t2, t3, t4 = (np.asarray(x, dtype=float) for x in (t1, t2, t3, t4))
+    if len(t1) == 0:
+        return estimate_pairwise(t1, t2, t3, t4)  # the same one-line error
+    idx = least_delay_rounds(t1, t2, t3, t4)
+    return estimate_pairwise(t1[idx], t2[idx], t3[idx], t4[idx])
+
+
+class PairHistory:
+    """The complete rounds (T1, T2, T3, T4) of one pair's last ``window`` sessions.
+
+    A ring buffer of sessions (each an (r, 4) array of rounds in time order); sessions
+    without a complete round are not stored. With ``window_s`` set, rounds whose T1 is
+    more than ``window_s`` older (on the measuring node's clock) than the newest T4 are
+    dropped. ``window = 1`` is the single-session estimator. It survives the pair being
+    out of range: the next encounter's rounds join the old ones.
+    """
+
+    __slots__ = ("window_s", "_sessions", "_rounds")
+
+    def __init__(self, window: int, window_s: float | None = None) -> None:
+        if window < 1:
+            raise ConfigError(f"window must be >= 1 session, got {window}")
+        if window_s is not None and not window_s > 0:
+            raise ConfigError(f"window_s must be > 0, got {window_s}")
+        self.window_s = window_s
+        self._sessions: deque[np.ndarray] = deque(maxlen=window)
+        self._rounds = 0
+
+    @property
+    def sessions(self) -> int:
+        """The number of sessions held."""
+        return len(self._sessions)
+
+    def __len__(self) -> int:
+        """The number of rounds held."""
+        return self._rounds
+
+    def add_session(self, rounds: np.ndarray) -> None:
+        """Append a session's complete rounds, an (r, 4) array in time order, and prune."""
+        rounds = np.asarray(rounds, dtype=float).reshape(-1, 4)
+        if len(rounds) == 0:
+            return
+        if len(self._sessions) == self._sessions.maxlen:
+            self._rounds -= len(self._sessions[0])
+        self._sessions.append(rounds)
+        self._rounds += len(rounds)
+        if self.window_s is not None:
+            oldest = rounds[-1, 3] - self.window_s
+            while self._sessions and self._sessions[0][-1, 0] < oldest:
+                self._rounds -= len(self._sessions.popleft())
+            if self._sessions and self._sessions[0][0, 0] < oldest:
+                first = self._sessions[0]
+                kept = first[first[:, 0] >= oldest]
+                self._rounds -= len(first) - len(kept)
+                self._sessions[0] = kept
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(T1, T2, T3, T4) of every round held, oldest first."""
+        if not self._sessions:
+            empty = np.empty(0)
+            return empty, empty, empty, empty
+        allr = self._sessions[0] if len(self._sessions) == 1 else np.concatenate(self._sessions)
+        return allr[:, 0], allr[:, 1], allr[:, 2], allr[:, 3]

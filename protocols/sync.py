@@ -5,9 +5,23 @@ measurements gathered since its last update and increments its local k, then
 (ii) ``start_s`` later opens a two-way session of ``rounds`` rounds, ``spacing_s``
 apart, with every current neighbour of higher id (the lower id measures). Replies
 carry the neighbour's current estimates; when the session closes the initiator
-turns its complete rounds into ζ_uv with ``estimate_pairwise`` and sends the result,
-with its own estimates, to the neighbour, which uses ζ_vu = −ζ_uv. A session with
-fewer than ``min_rounds`` complete rounds yields no measurement.
+adds its complete rounds to the pair's history and turns the whole history into
+ζ_uv (``estimate_rounds``), then sends the result, with its own estimates, to the
+neighbour, which uses ζ_vu = −ζ_uv.
+
+The history (``PairHistory``, one per neighbour, kept while the pair is out of range):
+the complete rounds of the pair's last ``window`` sessions that had at least one
+(``window`` counts sessions, not rounds), less those older than ``window_s`` of the
+initiator's local time (None: no age limit). A session yields a measurement when it
+has at least one complete round (which carries the neighbour's current estimates), the
+history holds at least ``min_rounds`` rounds and, when ``window`` ≥ 2, at least two
+sessions: a slope within one short session is noise (jitter / span: percent-level for
+ms jitter over 60 ms) that the unit-weight update would carry for many iterations.
+``window = 1`` is the single-session estimator (each skew a slope over one session's
+span), bit for bit. ``fit``: ``ls`` (least squares on every round) or ``min_delay``
+(on the rounds of least round-trip time; see ``protocols.pairwise``). Defaults, as in
+the scenario's ``sync`` table: window = 64, window_s = None, fit = "min_delay". The
+variances that ``inverse_variance`` weights use are those of the windowed fit.
 
 Measurements per ``offset_model``:
 
@@ -15,7 +29,8 @@ Measurements per ``offset_model``:
   measurement carries the bias β_v(1 − α_u/α_v) (sec. 2.1), and so do the estimates.
 * ``skew_compensated``: the offset variable is y_u = β_u/α_u, for which
   τ_u(t)/α_u − τ_v(t)/α_v = y_u − y_v exactly at any common instant t. The fit gives a
-  common instant: τ_v = τ̄_v (centroid of v's stamps) and τ_u = α̂_uv τ̄_v + β̂_uv; with
+  common instant: τ_v = τ̄_v (centroid of v's stamps in the window, where the fit's
+  offset is best determined) and τ_u = α̂_uv τ̄_v + β̂_uv; with
   the current skew estimates α̂_u = exp(x̂^s_u), α̂_v = exp(x̂^s_v) the measurement is
   ζ^y_uv = τ_u/α̂_u − τ_v/α̂_v, unbiased once the skews are estimated. Then
   t̂ = τ_u/α̂_u − ŷ_u.
@@ -39,7 +54,7 @@ import numpy as np
 
 from netsim.channel import Message
 from netsim.node import Application
-from protocols.pairwise import estimate_pairwise
+from protocols.pairwise import PairHistory, estimate_rounds
 from protocols.relative import Weights, update
 
 __all__ = ["RelativeSync", "Reporter"]
@@ -64,6 +79,9 @@ class RelativeSync(Application):
         weights: Weights,
         offset_model: str,
         k0: int = 0,
+        window: int = 64,
+        window_s: float | None = None,
+        fit: str = "min_delay",
         reference: tuple[float, float] | None = None,
         initial: tuple[float, float] = (0.0, 0.0),
         on_update: Reporter | None = None,
@@ -72,6 +90,8 @@ class RelativeSync(Application):
         self.iteration_s, self.rounds, self.min_rounds = iteration_s, rounds, min_rounds
         self.spacing_s, self.start_s = spacing_s, start_s
         self.weights, self.offset_model, self.k0 = weights, offset_model, k0
+        self.window, self.window_s, self.fit = window, window_s, fit
+        self.history: dict[int, PairHistory] = {}  # per neighbour v > id: its rounds, across encounters
         self.reference = reference
         self.x_s, self.x_o = reference if reference is not None else initial
         self.k = 0
@@ -127,12 +147,17 @@ class RelativeSync(Application):
     def _close(self, sid: int) -> None:
         session = self._sessions.pop(sid)
         v, done = session["v"], session["rounds"]
-        if len(done) < self.min_rounds or session["x"] is None:
+        history = self.history.get(v)
+        if history is None:
+            history = self.history[v] = PairHistory(self.window, self.window_s)
+        if done:
+            history.add_session(np.array([done[r] for r in sorted(done)]))
+        across = history.sessions >= min(self.window, 2)  # a slope across sessions, not within one
+        if not done or not across or len(history) < self.min_rounds or session["x"] is None:
             if self.on_measurement is not None:
                 self.on_measurement(self.node.id, v, math.nan, math.nan, len(done))
             return
-        t1, t2, t3, t4 = (np.array(c) for c in zip(*(done[r] for r in sorted(done))))
-        fit = estimate_pairwise(t1, t2, t3, t4)
+        fit = estimate_rounds(*history.arrays(), fit=self.fit)
         x_s_v, x_o_v = session["x"]
         zeta_s = math.log(fit.alpha)
         if self.offset_model == "paper":

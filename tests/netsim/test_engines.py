@@ -97,7 +97,9 @@ def test_des_and_fast_agree_on_a_markov_scenario() -> None:
         **MARKOV,
         "network": {"nodes": 4, "references": [0], "skew_ppm": [0.0, 20.0, -15.0, 35.0]},
         "channel": {"delay": {"kind": "truncnormal", "loc_s": 2e-3, "scale_s": 3e-4}},
-        "sync": {"rounds": 3, "spacing_s": 0.02, "start_s": 0.1},
+        # the single-session estimator: i.i.d. noise per iteration, the paper's (and fast's) model;
+        # a history window correlates the noise across iterations and shrinks it over time
+        "sync": {"rounds": 3, "spacing_s": 0.02, "start_s": 0.1, "window": 1, "fit": "ls"},
         "estimator": {"iterations": 200, "weights": "unit"},
     }
     des = run(spec, engine="des", runs=40, seed=3)
@@ -187,6 +189,7 @@ def test_des_inverse_variance_weights_freeze_after_k0() -> None:
 
     spec = {**static("paper", iterations=20), "estimator": {"iterations": 20, "weights": rule, "k0": 5}}
     spec["channel"] = {"delay": {"kind": "uniform", "low_s": 1e-3, "high_s": 2e-3}}
+    spec["sync"] = {"window": 1}  # a measurement from the first session on (a window waits for two)
     run(spec, engine="des", seed=0)
     per_pair = len(calls) / (2 * 2 * len(EDGES))  # 2 quantities, both ends of each edge
     assert 3.0 <= per_pair <= 6.0  # computed during k < 5 only, not in all 20 iterations
