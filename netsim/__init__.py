@@ -11,7 +11,7 @@ from netsim.delay import (
     UniformDelay,
 )
 from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
-from netsim.node import Application, Node, Timer
+from netsim.node import Application, Node, NodeInfo, Timer
 from netsim.topology import StaticTopology, Topology
 from netsim.trace import SCHEMAS, Trace, read_parquet
 from netsim.validate import ConfigError
@@ -36,6 +36,7 @@ __all__ = [
     "Message",
     "NoLoss",
     "Node",
+    "NodeInfo",
     "SCHEMAS",
     "StaticTopology",
     "Timer",
@@ -50,5 +51,14 @@ __all__ = [
 # composition layer (imports protocols/mobility lazily): the one call users need
 from netsim.engines import Results, run  # noqa: E402
 from netsim.scenario import Scenario, builtin_scenarios, load_scenario  # noqa: E402
+from protocols.registry import protocols, register_protocol  # noqa: E402
 
-__all__ += ["Results", "Scenario", "builtin_scenarios", "load_scenario", "run"]
+__all__ += [
+    "Results",
+    "Scenario",
+    "builtin_scenarios",
+    "load_scenario",
+    "protocols",
+    "register_protocol",
+    "run",
+]

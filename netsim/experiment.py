@@ -298,6 +298,18 @@ class Experiment:
         return copy.deepcopy(self._identity)
 
     def _make_identity(self) -> dict[str, Any]:
+        from netsim.engines import check_engine
+
+        for point in self.points:
+            check_engine(point, self.engine)
+            if not isinstance(point.protocol_name, str):
+                from protocols.registry import factory_label
+
+                raise ConfigError(
+                    f"protocol.name: a factory object ({factory_label(point.protocol_name)}) cannot be "
+                    'stored in a results directory; give it as "package.module:attr" '
+                    "(or use netsim.run for objects)"
+                )
         try:
             text = json.dumps(
                 {

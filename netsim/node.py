@@ -8,9 +8,12 @@ It has no access to global time.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
 
+import numpy as np
 import simpy
 
 from netsim.channel import BROADCAST, Message
@@ -21,24 +24,75 @@ if TYPE_CHECKING:
     from netsim.channel import Channel
     from netsim.topology import Topology
 
-__all__ = ["Application", "Node", "Timer"]
+__all__ = ["Application", "Node", "NodeInfo", "Recorder", "Timer"]
+
+
+@dataclass(frozen=True)
+class NodeInfo:
+    """What a protocol factory may know of the node it builds for — what a real node knows.
+
+    ``node``: its id; ``reference``: whether it is a reference node, and then its
+    clock's defining values ``reference_skew_ppm`` / ``reference_offset_s``
+    (τ_r = (1 + ppm·1e-6)t + β_r, known to a reference by definition; None elsewhere);
+    ``seed``: the node's own random stream (use ``generator()``). Never the true clocks.
+    """
+
+    node: int
+    reference: bool
+    seed: np.random.SeedSequence
+    reference_skew_ppm: float | None = None
+    reference_offset_s: float | None = None
+
+    def generator(self) -> np.random.Generator:
+        """A fresh PCG64 generator on this node's stream (the same draws every call)."""
+        return np.random.Generator(np.random.PCG64(self.seed))
+
+
+class Recorder(Protocol):
+    """Where ``Application.record`` rows go (the engine's trace; it fills the truth)."""
+
+    def estimate(self, node: int, quantity: str, estimate: float, k: int | None) -> None: ...
+
+    def measurement(self, node: int, peer: int, quantity: str, zeta: float, rounds: int) -> None: ...
 
 
 class Application:
     """What runs on a node: pairwise sync, the paper's estimator, baselines, demos.
 
     Subclasses list the message ``kinds`` they handle, set their timers in
-    ``start`` and react in ``on_message``. ``self.node`` is set on attach.
+    ``start`` and react in ``on_message``. ``self.node`` is set on attach. A
+    synchronization protocol answers ``logical_time`` (its estimate of global time)
+    and may ``record`` protocol-specific estimates; the engine sets ``recorder``.
     """
 
     kinds: tuple[str, ...] = ()
     node: Node
+    recorder: Recorder | None = None
 
     def start(self) -> None:
         """Called once, at global time 0, before any event runs."""
 
     def on_message(self, message: Message, rx_local_s: float) -> None:
         """A message of one of ``kinds`` arrived; ``rx_local_s`` is this node's receive timestamp."""
+
+    def logical_time(self, local_s: float) -> float:
+        """L_u: this node's estimate of global time (s) when its own clock reads ``local_s``; NaN if none."""
+        return math.nan
+
+    def record(self, quantity: str, estimate: float, k: int | None = None) -> None:
+        """An ``estimates`` row for this node now (k: the protocol's counter; None: rows of it so far).
+
+        The engine fills truth and error for ``log_skew`` (log α_u), ``offset`` (β_u, or
+        β_u/α_u under ``estimator.offset_model = "skew_compensated"``) and ``rate`` (α_u);
+        other quantities get NaN truth. ``time`` is the observer's (see ``logical_time``).
+        """
+        if self.recorder is not None:
+            self.recorder.estimate(self.node.id, quantity, float(estimate), k)
+
+    def record_measurement(self, peer: int, quantity: str, zeta: float, rounds: int = 0) -> None:
+        """A ``measurements`` row: this node's measurement ζ_{u,peer} (truth x_u − x_peer where judged)."""
+        if self.recorder is not None:
+            self.recorder.measurement(self.node.id, peer, quantity, float(zeta), int(rounds))
 
 
 class Timer:

@@ -4,7 +4,8 @@ Built from a nested dict, a TOML file or a built-in name (``load_scenario``). Ev
 error names the field path and the rule; unknown keys get the closest valid name.
 Top-level ``description`` (text) and these tables (units in the key names):
 
-* ``run``: runs, seed, engine (fast | des), batch_runs — defaults for ``clocknet run``.
+* ``run``: runs, seed, engine (fast | des), batch_runs — defaults for ``clocknet run``;
+  duration_s (des: global time simulated; default estimator.iterations × iteration_s).
 * ``network``: nodes, references (ids; ≥ 1), skew_ppm and offset_s (a number, a list per
   node, ``{uniform = [lo, hi]}`` or ``{normal = [mean, std]}``; references get 0 when drawn).
 * ``topology``: kind = static (edges) | markov (graphs, transition, dwell_s, initial) |
@@ -18,7 +19,11 @@ Top-level ``description`` (text) and these tables (units in the key names):
   loss = {kind = none|bernoulli|gilbert_elliott, …}.
 * ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
   change_interval_s, bounds_ppm} (or none).
-* ``record``: messages, measurements, estimates, topology (true/false per table).
+* ``record``: messages, measurements, estimates, topology (true/false per table);
+  sample_s (des: the observer's period for the ``time`` rows; default estimator.iteration_s).
+* ``protocol``: name = relative (default: the paper's estimator, configured by
+  ``estimator`` and ``sync``) | free | a registered name | "package.module:attr" (in
+  a dict also the factory itself); the other keys are the protocol's parameters.
 * ``report``: nodes (to plot), entropy_max_order (0: no Markov-order test), theory.
 * ``sweep``: ``"field.path" = [values]`` — grid axes for ``Experiment`` / ``clocknet run``
   (quote the dotted key in TOML); each grid point is validated as a scenario.
@@ -29,6 +34,7 @@ from __future__ import annotations
 import copy
 import difflib
 import inspect
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -80,7 +86,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "clocks": {"resolution_s": 0.0, "read_jitter_s": 0.0, "drift": "none"},
     "record": {"messages": True, "measurements": True, "estimates": True, "topology": True},
     "report": {"nodes": [], "entropy_max_order": 0, "theory": True},
+    "protocol": {"name": "relative"},
 }
+# keys a table accepts beyond its defaults (absent unless given: the default is derived)
+_OPTIONAL = {"network": {"nodes"}, "run": {"duration_s"}, "record": {"sample_s"}}
 _MOBILITY = {"range_m": 100.0, "failure_p": 0.0, "area_m": [1000.0, 1000.0]}
 TOPOLOGY_DEFAULTS: dict[str, dict[str, Any]] = {
     "static": {"edges": []},
@@ -132,8 +141,8 @@ def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
             for key in _REQUIRED.get(kind, ()):
                 if key not in body:
                     raise ConfigError(f"topology.{key} is required for kind = {kind!r}")
-        else:
-            _keys(section, body, set(DEFAULTS[section]) | ({"nodes"} if section == "network" else set()))
+        elif section != "protocol":  # a protocol's keys are checked against its factory
+            _keys(section, body, set(DEFAULTS[section]) | _OPTIONAL.get(section, set()))
         for key, value in body.items():
             out[section][key] = copy.deepcopy(value) if not callable(value) else value
     if "nodes" not in out["network"]:
@@ -299,7 +308,8 @@ def _validate(m: dict[str, Any], n: int) -> None:
     check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"])
     _drift(clk["drift"])
     for key, value in m["record"].items():
-        _bool(f"record.{key}", value)
+        if key != "sample_s":
+            _bool(f"record.{key}", value)
     rep = m["report"]
     if not isinstance(rep["nodes"], list | tuple):
         raise ConfigError("report.nodes must be a list of node ids")
@@ -332,6 +342,31 @@ def _validate(m: dict[str, Any], n: int) -> None:
         else:
             check_nonnegative("topology.step_std_m", top["step_std_m"])
             check_positive("topology.step_s", top["step_s"])
+
+
+def _validate_seam(m: dict[str, Any], spec: Mapping[str, Any]) -> None:
+    """run.duration_s, record.sample_s and the protocol table (its keys against its factory)."""
+    if "duration_s" in m["run"]:
+        check_positive("run.duration_s", m["run"]["duration_s"])
+    if "sample_s" in m["record"]:
+        check_positive("record.sample_s", m["record"]["sample_s"])
+    from protocols import registry
+
+    params = {k: v for k, v in m["protocol"].items() if k != "name"}
+    name = m["protocol"]["name"]
+    if isinstance(name, str) and name == "relative":
+        for key in params:
+            homes = [s for s in ("estimator", "sync") if key in DEFAULTS[s]]
+            hint = f"; set {homes[0]}.{key}" if homes else ""
+            raise ConfigError(
+                f"unknown key protocol.{key}: the relative protocol is configured by the estimator "
+                f"and sync tables{hint}"
+            )
+        return
+    registry.check_params(name, params)
+    run = spec.get("run")
+    if not (isinstance(run, Mapping) and "engine" in run):
+        m["run"]["engine"] = "des"  # the fast engine models the relative estimator only
 
 
 def _freeze(value: Any) -> Any:
@@ -376,6 +411,7 @@ class Scenario:
             if r >= n:
                 raise ConfigError(f"network.references[{i}] = {r} is not a node id (0..{n - 1})")
         _validate(merged, n)
+        _validate_seam(merged, spec)
         gen = rng.generator(seed, "scenario", "clocks")
         refs_list = [int(r) for r in refs]
         skews = _per_node("network.skew_ppm", net["skew_ppm"], n, refs_list, gen)
@@ -400,6 +436,46 @@ class Scenario:
     @property
     def description(self) -> str:
         return str(self.spec["description"])
+
+    @property
+    def duration_s(self) -> float:
+        """Global time a des run covers: run.duration_s, default estimator.iterations × iteration_s."""
+        if "duration_s" in self.spec["run"]:
+            return float(self.spec["run"]["duration_s"])
+        est = self.spec["estimator"]
+        return int(est["iterations"]) * float(est["iteration_s"])
+
+    @property
+    def sample_s(self) -> float:
+        """The observer's period for the ``time`` rows: record.sample_s, default estimator.iteration_s."""
+        return float(self.spec["record"].get("sample_s", self.spec["estimator"]["iteration_s"]))
+
+    @property
+    def protocol_name(self) -> Any:
+        """protocol.name: a registered name, "module:attr", or a factory object."""
+        return self.spec["protocol"]["name"]
+
+    def protocol_params(self) -> dict[str, Any]:
+        """The protocol's parameters (relative: from the estimator and sync tables)."""
+        if self.protocol_name == "relative":
+            est, sync = self.spec["estimator"], self.spec["sync"]
+            iterations = int(est["iterations"])
+            if "duration_s" in self.spec["run"]:  # the iterations that fit in the run
+                iterations = int(math.floor(self.duration_s / float(est["iteration_s"]) + 1e-9))
+            return {
+                "iterations": iterations,
+                "iteration_s": float(est["iteration_s"]),
+                "rounds": int(sync["rounds"]),
+                "min_rounds": int(sync["min_rounds"]),
+                "spacing_s": float(sync["spacing_s"]),
+                "start_s": float(sync["start_s"]),
+                "weights": est["weights"],
+                "offset_model": est["offset_model"],
+                "k0": int(est["k0"]),
+                "initial_log_skew": float(est["initial_log_skew"]),
+                "initial_offset": float(est["initial_offset"]),
+            }
+        return {k: _thaw(v) for k, v in self.spec["protocol"].items() if k != "name"}
 
     def section(self, name: str) -> Mapping[str, Any]:
         return self.spec[name]

@@ -12,7 +12,7 @@ import pandas as pd
 from netsim.scenario import Scenario, load_scenario
 from netsim.validate import ConfigError, check_int
 
-__all__ = ["Results", "run", "run_batch", "TABLES"]
+__all__ = ["Results", "check_engine", "run", "run_batch", "TABLES"]
 
 TABLES = ("estimates", "measurements", "messages", "topology")
 Seed = int | np.random.SeedSequence
@@ -69,6 +69,28 @@ def run(
     )
 
 
+def check_engine(scenario: Scenario, engine: str) -> None:
+    """Refuse, in one line, what ``engine`` cannot run: the fast engine models the relative estimator only."""
+    if engine not in ("des", "fast"):
+        raise ConfigError(f"engine must be 'des' or 'fast', got {engine!r}")
+    if engine != "fast":
+        return
+    name = scenario.protocol_name
+    if not (isinstance(name, str) and name == "relative"):
+        from protocols.registry import factory_label
+
+        raise ConfigError(
+            f"protocol.name = {factory_label(name)}: the fast engine models the relative estimator only; "
+            "use engine = 'des'"
+        )
+    for table, key in (("run", "duration_s"), ("record", "sample_s")):
+        if key in scenario.section(table):
+            raise ConfigError(
+                f"{table}.{key} is a des setting; the fast engine runs estimator.iterations synchronous "
+                "iterations (use engine = 'des', or drop it)"
+            )
+
+
 def run_batch(
     scenario: Scenario, start: int, stop: int, *, seed: Seed, engine: str, batch_runs: int
 ) -> Results:
@@ -77,6 +99,7 @@ def run_batch(
     check_int("batch_runs", batch_runs, minimum=1)
     check_int("start", start, minimum=0)
     check_int("stop", stop, minimum=start + 1)
+    check_engine(scenario, engine)
     if engine == "fast":
         from netsim.engines.fast import run_fast
 

@@ -1,4 +1,13 @@
-"""The packet-level engine: one SimPy world per run, nodes running ``RelativeSync``."""
+"""The packet-level engine: one SimPy world per run, every node running the scenario's protocol.
+
+The protocol factory (``protocols.registry``) builds one ``Application`` per node from
+a ``NodeInfo`` — id, reference flag (and a reference's clock values), its own stream
+("protocol", u) under the run's ("des", run) stream — and its parameters. The engine
+knows no protocol: it judges what applications ``record`` (truth from the true clocks)
+and observes every node's logical clock at the common global instants 0, sample_s, …,
+≤ duration_s, reading the local clock without read jitter, as ``time`` rows
+(k = sample index, estimate = L_u, truth = t, error = L_u − t).
+"""
 
 from __future__ import annotations
 
@@ -6,24 +15,86 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import simpy
 
 from netsim import rng
 from netsim.channel import Channel
 from netsim.clock import Clock
+from netsim.node import Application, NodeInfo
 from netsim.scenario import Scenario
 
 if TYPE_CHECKING:
     from netsim.engines import Results
-from netsim.trace import Trace
+from netsim.trace import SCHEMAS, Trace
+from netsim.validate import ConfigError
 from netsim.world import World
-from protocols.relative import WEIGHTS
-from protocols.sync import RelativeSync
+from protocols import registry
 
-__all__ = ["run_des", "build_world"]
+__all__ = ["run_des", "build_world", "horizon_s"]
+
+_OBSERVER_PRIORITY = 2  # after every NORMAL (1) event at the same instant: the sample sees that instant done
+
+
+class _Recorder:
+    """Rows of ``Application.record`` / ``record_measurement``, truth from the true clocks at that instant."""
+
+    def __init__(
+        self, world: World, scenario: Scenario, clocks: list[Clock], drift: Any, refs: set[int]
+    ) -> None:
+        self.world, self.clocks, self.drift, self.refs = world, clocks, drift, refs
+        self.run = world.run_id
+        self.xs, self.xo = scenario.log_skew, scenario.offset_truth()
+        self.compensated = scenario.section("estimator")["offset_model"] == "skew_compensated"
+        self.estimates, self.measurements = world.trace["estimates"], world.trace["measurements"]
+        self.counters: dict[tuple[int, str], int] = {}
+
+    def truth(self, u: int, t: float) -> tuple[float, float]:
+        """(log α_u, β_u or β_u/α_u) of the clock's local affine model at t (constant without drift)."""
+        if self.drift is None or u in self.refs:
+            return float(self.xs[u]), float(self.xo[u])
+        clock = self.clocks[u]
+        alpha = clock.skew_at(t)
+        beta = clock.local(t) - alpha * t
+        return math.log(alpha), beta / alpha if self.compensated else beta
+
+    def _judge(self, u: int, quantity: str, t: float) -> float:
+        if quantity == "log_skew":
+            return self.truth(u, t)[0]
+        if quantity == "offset":
+            return self.truth(u, t)[1]
+        if quantity == "rate":
+            return float(self.clocks[u].skew_at(t))
+        return math.nan
+
+    def estimate(self, node: int, quantity: str, estimate: float, k: int | None) -> None:
+        if quantity == "time":
+            raise ConfigError("record: quantity 'time' belongs to the observer; implement logical_time()")
+        if k is None:
+            key = (node, quantity)
+            k = self.counters.get(key, 0)
+            self.counters[key] = k + 1
+        t = self.world.now
+        truth = self._judge(node, quantity, t)
+        self.estimates.append(self.run, node, quantity, int(k), t, estimate, truth, estimate - truth)
+
+    def measurement(self, node: int, peer: int, quantity: str, zeta: float, rounds: int) -> None:
+        t = self.world.now
+        if quantity in ("log_skew", "offset"):
+            truth = self._judge(node, quantity, t) - self._judge(peer, quantity, t)
+        else:
+            truth = math.nan
+        self.measurements.append(self.run, t, node, peer, quantity, zeta, truth, rounds)
+
+
+def horizon_s(scenario: Scenario) -> float:
+    """Global time simulated: until the slowest clock reads duration_s + ½ iteration (today's horizon)."""
+    alpha_min = min(1 + np.array(scenario.skew_ppm) * 1e-6)
+    T = float(scenario.section("estimator")["iteration_s"])
+    return float((scenario.duration_s + 0.5 * T) / alpha_min)
 
 
 def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
-    """The world of run ``run``: clocks, topology, channel and a RelativeSync per node."""
+    """The world of run ``run``: clocks, topology, channel and the protocol on every node."""
     ss = rng.seed_sequence(seed, "des", run)
     clk = scenario.section("clocks")
     drift = scenario.drift()
@@ -42,77 +113,76 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     topology = scenario.topology(replicas=1, seed=rng.child(ss, "topology"))
     channel = Channel(scenario.delay_model(), scenario.loss_model(), seed=rng.child(ss, "channel"))
     world = World(clocks, topology, channel, run=run, trace=trace)
-    est, sync = scenario.section("estimator"), scenario.section("sync")
-    weights = est["weights"] if callable(est["weights"]) else WEIGHTS[est["weights"]]
-    xs, xo = scenario.log_skew, scenario.offset_truth()
-    compensated = est["offset_model"] == "skew_compensated"
-    estimates, measurements = trace["estimates"], trace["measurements"]
+    recorder = _Recorder(world, scenario, clocks, drift, refs)
+    sample_s, duration_s = scenario.sample_s, scenario.duration_s
 
-    def truth(u: int, t: float) -> tuple[float, float]:
-        """(log α_u, β_u or β_u/α_u) of the clock's local affine model at t (constant without drift)."""
-        if drift is None or u in refs:
-            return float(xs[u]), float(xo[u])
-        alpha = clocks[u].skew_at(t)
-        beta = clocks[u].local(t) - alpha * t
-        return math.log(alpha), beta / alpha if compensated else beta
-
-    def on_update(u: int, k: int, tau: float, x_s: float, x_o: float) -> None:
-        t = world.now
-        s_u, o_u = truth(u, t)
-        estimates.append(run, u, "log_skew", k, t, x_s, s_u, x_s - s_u)
-        estimates.append(run, u, "offset", k, t, x_o, o_u, x_o - o_u)
-        alpha = math.exp(x_s)
-        t_hat = tau / alpha - x_o if compensated else (tau - x_o) / alpha
-        estimates.append(run, u, "time", k, t, t_hat, t, t_hat - t)
-
-    def on_measurement(u: int, v: int, zeta_s: float, zeta_o: float, rounds: int) -> None:
-        t = world.now
-        (s_u, o_u), (s_v, o_v) = truth(u, t), truth(v, t)
-        measurements.append(run, t, u, v, "log_skew", zeta_s, s_u - s_v, rounds)
-        measurements.append(run, t, u, v, "offset", zeta_o, o_u - o_v, rounds)
-
-    def observe():  # the observer's view of the topology, once per iteration interval
-        table, step = trace["topology"], float(est["iteration_s"])
+    def observe_topology():  # the observer's view of the topology, once per sample period
+        table = trace["topology"]
         while True:
             t = world.now
             gid = topology.graph_id(t) if hasattr(topology, "graph_id") else -1
             table.append(run, t, gid, len(topology.edges(t)))
-            yield world.env.timeout(step)
+            yield world.env.timeout(sample_s)
 
     if trace["topology"].enabled:
-        world.env.process(observe())
+        world.env.process(observe_topology())
+    name = scenario.protocol_name
+    factory = registry.resolve(name)
+    label, params = registry.factory_label(name), scenario.protocol_params()
+    apps: list[Application] = []
     for u, node in enumerate(world.nodes):
-        node.attach(
-            RelativeSync(
-                iteration_s=float(est["iteration_s"]),
-                rounds=int(sync["rounds"]),
-                min_rounds=int(sync["min_rounds"]),
-                spacing_s=float(sync["spacing_s"]),
-                start_s=float(sync["start_s"]),
-                weights=weights,
-                offset_model=est["offset_model"],
-                k0=int(est["k0"]),
-                reference=(float(xs[u]), float(xo[u])) if u in refs else None,
-                initial=(float(est["initial_log_skew"]), float(est["initial_offset"])),
-                on_update=on_update,
-                on_measurement=on_measurement,
-            )
+        info = NodeInfo(
+            node=u,
+            reference=u in refs,
+            seed=rng.child(ss, "protocol", u),
+            reference_skew_ppm=float(scenario.skew_ppm[u]) if u in refs else None,
+            reference_offset_s=float(scenario.offset_s[u]) if u in refs else None,
         )
+        app = registry.build(factory, label, info, params)
+        app.recorder = recorder
+        node.attach(app)
+        apps.append(app)
+    if trace["estimates"].enabled:
+        _observe_clocks(world, apps, clocks, sample_s, duration_s)
     return world
+
+
+def _observe_clocks(
+    world: World, apps: list[Application], clocks: list[Clock], sample_s: float, duration_s: float
+) -> None:
+    """``time`` rows for every node at t_j = j·sample_s, j = 0 … ⌊duration_s/sample_s⌋."""
+    table, run, env = world.trace["estimates"], world.run_id, world.env
+    n_samples = int(math.floor(duration_s / sample_s + 1e-9)) + 1
+    local = [c.local for c in clocks]  # the exact counter: no read jitter, no tick quantization
+    state = {"j": 0}
+
+    def sample(event: simpy.Event) -> None:
+        j = state["j"]
+        t = j * sample_s
+        for u, app in enumerate(apps):
+            L = float(app.logical_time(local[u](t)))
+            table.append(run, u, "time", j, t, L, t, L - t)
+        state["j"] = j + 1
+        if j + 1 < n_samples:
+            schedule(max((j + 1) * sample_s - env.now, 0.0))
+
+    def schedule(delay: float) -> None:
+        event = simpy.Event(env)
+        event._ok, event._value = True, None
+        event.callbacks.append(sample)
+        env.schedule(event, _OBSERVER_PRIORITY, delay)
+
+    schedule(0.0)
 
 
 def run_des(scenario: Scenario, *, start: int, stop: int, seed: Any) -> Results:
     """Runs start … stop − 1, each its own world on the streams keyed ("des", run)."""
     from netsim.engines import TABLES, Results
 
-    est = scenario.section("estimator")
-    trace = Trace(record=dict(scenario.section("record")))
-    # every node completes `iterations` local iterations: slowest clock, latest start
-    alpha_min = min(1 + np.array(scenario.skew_ppm) * 1e-6)
-    until = (int(est["iterations"]) + 0.5) * float(est["iteration_s"]) / alpha_min
+    record = scenario.section("record")
+    trace = Trace(record={name: bool(record[name]) for name in SCHEMAS if name in record})
+    until = horizon_s(scenario)
     for run in range(start, stop):
         build_world(scenario, run, seed, trace).run(until)
     frames = {name: trace.to_frame(name) for name in TABLES}
-    estimates = frames.pop("estimates")
-    frames["estimates"] = estimates[estimates["k"] <= int(est["iterations"])].reset_index(drop=True)
     return Results(scenario, "des", **frames)

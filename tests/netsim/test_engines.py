@@ -213,8 +213,12 @@ def test_scenario_is_immutable() -> None:
 
 def test_des_truth_follows_drift_and_matches_the_time_rows() -> None:
     """Under drift the truth columns are the clock's local affine model (log α(t), β(t) = τ(t) − α(t)t):
-    the global-time error derived from them (analysis.stats.time_error) equals the engine's own time rows."""
+    the global-time error derived from them (analysis.stats.time_error) is the node's logical-clock error
+    at its update instants; the observer's time rows apply the latest estimate to the exact clock."""
     from analysis.stats import time_error
+    from netsim.engines.des import build_world
+    from netsim.scenario import load_scenario
+    from netsim.trace import Trace
 
     spec = {
         "network": {"nodes": 3, "references": [0], "skew_ppm": [0, 30, -20], "offset_s": [0, 0.01, 0.02]},
@@ -226,6 +230,20 @@ def test_des_truth_follows_drift_and_matches_the_time_rows() -> None:
     skew = e[e.quantity == "log_skew"]
     assert skew[skew.node == 1]["truth"].nunique() > 3  # drifting
     assert skew[skew.node == 0]["truth"].nunique() == 1  # the reference's clock is disciplined
-    derived = time_error(e[e.quantity != "time"]).set_index(["run", "node", "k"])["error"]
-    own = e[e.quantity == "time"].set_index(["run", "node", "k"])["error"]
-    np.testing.assert_allclose(derived.sort_index(), own.sort_index(), rtol=0, atol=1e-9)
+    clocks = [n.clock for n in build_world(load_scenario(spec), 0, 4, Trace()).nodes]  # the same clocks
+    derived = time_error(e[e.quantity != "time"])
+    s_rows = skew.set_index(["node", "k"]).sort_index()
+    o_rows = e[e.quantity == "offset"].set_index(["node", "k"]).sort_index()
+    for row in derived.itertuples():
+        x_s, x_o = s_rows.loc[(row.node, row.k), "estimate"], o_rows.loc[(row.node, row.k), "estimate"]
+        own = (clocks[row.node].local(row.t) - x_o) / math.exp(x_s) - row.t
+        assert abs(row.error - own) <= 1e-9
+    times = e[e.quantity == "time"]
+    assert sorted(times.t.unique()) == [float(j) for j in range(13)]  # common instants 0, 1, …, 12 s
+    for row in times[times.k > 0].itertuples():
+        latest = s_rows.loc[row.node]
+        latest = latest[latest.t <= row.t].index.max()
+        x_s, x_o = s_rows.loc[(row.node, latest), "estimate"], o_rows.loc[(row.node, latest), "estimate"]
+        assert row.error == pytest.approx(
+            (clocks[row.node].local(row.t) - x_o) / math.exp(x_s) - row.t, abs=1e-12
+        )

@@ -1,0 +1,247 @@
+"""The protocol registry: names → factories that make one ``Application`` per node.
+
+A factory is any callable ``factory(info, **params) -> Application`` — an
+``Application`` subclass whose ``__init__`` takes a ``NodeInfo`` first is one. Its
+parameters (the scenario's ``[protocol]`` keys other than ``name``) are checked
+against its signature. ``name`` is a registered name (``relative``, ``free`` or one
+added with ``register_protocol``) or ``"package.module:attr"``; in Python the factory
+object itself may be given.
+
+``relative`` is the paper's estimator (``protocols.sync.RelativeSync``) on the seam:
+the scenario's ``estimator`` and ``sync`` tables are its parameters.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import inspect
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from netsim.node import Application, NodeInfo
+from netsim.validate import ConfigError
+from protocols.free import Free
+from protocols.relative import WEIGHTS, Weights
+from protocols.sync import RelativeSync
+
+__all__ = [
+    "BUILTIN",
+    "Factory",
+    "NodeInfo",
+    "RelativeProtocol",
+    "build",
+    "check_params",
+    "describe",
+    "factory_label",
+    "protocols",
+    "register_protocol",
+    "relative",
+    "resolve",
+]
+
+Factory = Callable[..., Application]
+
+
+class RelativeProtocol(RelativeSync):
+    """``RelativeSync`` whose logical clock is t̂ = (τ − β̂)/α̂ (paper) or τ/α̂ − ŷ (skew-compensated)."""
+
+    def logical_time(self, local_s: float) -> float:
+        alpha = math.exp(self.x_s)
+        if self.offset_model == "skew_compensated":
+            return local_s / alpha - self.x_o
+        return (local_s - self.x_o) / alpha
+
+
+def relative(
+    info: NodeInfo,
+    *,
+    iterations: int | None = None,
+    iteration_s: float = 1.0,
+    rounds: int = 4,
+    min_rounds: int = 2,
+    spacing_s: float = 0.01,
+    start_s: float = 0.05,
+    weights: str | Weights = "unit",
+    offset_model: str = "paper",
+    k0: int = 0,
+    initial_log_skew: float = 0.0,
+    initial_offset: float = 0.0,
+) -> RelativeProtocol:
+    """The paper's relative-measurement estimator (configured by the estimator and sync tables).
+
+    Records ``log_skew`` and ``offset`` at every local iteration k ≤ ``iterations``
+    (all if None) and each pairwise measurement; a reference holds x_r = (log α_r, β_r
+    or β_r/α_r), from its own clock's values.
+    """
+    if isinstance(weights, str):
+        if weights not in WEIGHTS:
+            raise ConfigError(f"weights must be one of {sorted(WEIGHTS)} or a callable, got {weights!r}")
+        rule = WEIGHTS[weights]
+    else:
+        rule = weights
+    reference = None
+    if info.reference:
+        ppm = float(info.reference_skew_ppm or 0.0)
+        beta = float(info.reference_offset_s or 0.0)
+        x_o = beta / (1 + ppm * 1e-6) if offset_model == "skew_compensated" else beta
+        reference = (float(np.log1p(np.array([ppm]) * 1e-6)[0]), float(x_o))
+    app: RelativeProtocol
+
+    def on_update(u: int, k: int, tau: float, x_s: float, x_o: float) -> None:
+        if iterations is None or k <= iterations:
+            app.record("log_skew", x_s, k)
+            app.record("offset", x_o, k)
+
+    def on_measurement(u: int, v: int, zeta_s: float, zeta_o: float, n_rounds: int) -> None:
+        app.record_measurement(v, "log_skew", zeta_s, n_rounds)
+        app.record_measurement(v, "offset", zeta_o, n_rounds)
+
+    app = RelativeProtocol(
+        iteration_s=float(iteration_s),
+        rounds=int(rounds),
+        min_rounds=int(min_rounds),
+        spacing_s=float(spacing_s),
+        start_s=float(start_s),
+        weights=rule,
+        offset_model=offset_model,
+        k0=int(k0),
+        reference=reference,
+        initial=(float(initial_log_skew), float(initial_offset)),
+        on_update=on_update,
+        on_measurement=on_measurement,
+    )
+    return app
+
+
+BUILTIN: dict[str, Factory] = {"relative": relative, "free": Free}
+_REGISTRY: dict[str, Factory] = dict(BUILTIN)
+
+
+def describe(factory: Any) -> str:
+    """The first line of the factory's docstring."""
+    doc = inspect.getdoc(factory) or ""
+    return doc.strip().split("\n")[0] if doc.strip() else ""
+
+
+def protocols() -> dict[str, str]:
+    """Registered protocol names → one-line descriptions."""
+    return {name: describe(f) for name, f in sorted(_REGISTRY.items())}
+
+
+def register_protocol(name: str, factory: Factory, *, replace: bool = False) -> None:
+    """Make ``factory`` selectable as ``protocol.name = name`` (built-in names cannot be replaced)."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(f"protocol name must be an identifier like 'my_sync', got {name!r}")
+    if not callable(factory):
+        raise ConfigError(f"protocol {name!r}: the factory must be callable, got {type(factory).__name__}")
+    _check_signature(factory, name)
+    if name in BUILTIN or (name in _REGISTRY and not replace):
+        raise ConfigError(
+            f"protocol {name!r} is already registered"
+            + ("" if name in BUILTIN else "; pass replace=True to replace it")
+        )
+    _REGISTRY[name] = factory
+
+
+def factory_label(name: Any) -> str:
+    """How a ``protocol.name`` value is shown in messages."""
+    if isinstance(name, str):
+        return repr(name)
+    return f"{getattr(name, '__module__', '?')}:{getattr(name, '__qualname__', type(name).__name__)}"
+
+
+def _suggest(word: str, known: Any) -> str:
+    close = difflib.get_close_matches(word, list(known), n=1)
+    return f"; did you mean {close[0]!r}?" if close else f"; known: {sorted(known)}"
+
+
+def resolve(name: Any) -> Factory:
+    """The factory ``protocol.name`` names; a ``ConfigError`` naming ``protocol.name`` otherwise."""
+    if not isinstance(name, str):
+        if callable(name):
+            return name  # type: ignore[no-any-return]
+        raise ConfigError(
+            f"protocol.name must be a protocol name, 'module:attr' or a factory, got {type(name).__name__}"
+        )
+    if ":" not in name:
+        if name not in _REGISTRY:
+            raise ConfigError(
+                f"protocol.name: unknown protocol {name!r}{_suggest(name, _REGISTRY)} "
+                "(or give 'package.module:attr')"
+            )
+        return _REGISTRY[name]
+    module_name, _, attr = name.partition(":")
+    if not module_name or not attr:
+        raise ConfigError(f"protocol.name must look like 'package.module:attr', got {name!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError(f"protocol.name = {name!r}: cannot import module {module_name!r} ({exc})") from None
+    target: Any = module
+    for part in attr.split("."):
+        if not hasattr(target, part):
+            public = [a for a in dir(target) if not a.startswith("_")]
+            raise ConfigError(
+                f"protocol.name = {name!r}: {module_name!r} has no attribute {attr!r}{_suggest(part, public)}"
+            )
+        target = getattr(target, part)
+    if not callable(target):
+        raise ConfigError(f"protocol.name = {name!r} is a {type(target).__name__}, not a factory")
+    return target  # type: ignore[no-any-return]
+
+
+def _signature(factory: Any, label: str) -> inspect.Signature:
+    try:
+        return inspect.signature(factory)
+    except (TypeError, ValueError):
+        raise ConfigError(f"protocol.name = {label}: cannot read the factory's signature") from None
+
+
+def _check_signature(factory: Any, label: str) -> list[inspect.Parameter]:
+    """The factory's parameters after the leading ``info``; refuses a factory that takes no ``info``."""
+    params = list(_signature(factory, label).parameters.values())
+    first = params[0] if params else None
+    if first is None or first.kind not in (first.POSITIONAL_ONLY, first.POSITIONAL_OR_KEYWORD):
+        raise ConfigError(
+            f"protocol.name = {label}: a factory takes the node's NodeInfo as its first argument, "
+            "then its parameters: factory(info, **params)"
+        )
+    return params[1:]
+
+
+def check_params(name: Any, params: dict[str, Any]) -> Factory:
+    """Resolve ``name`` and check ``params`` against the factory's signature (unknown / missing keys)."""
+    factory = resolve(name)
+    label = factory_label(name)
+    rest = _check_signature(factory, label)
+    if any(p.kind is p.VAR_KEYWORD for p in rest):
+        names = None
+    else:
+        names = [p.name for p in rest if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    for key in params:
+        if names is not None and key not in names:
+            hint = _suggest(key, names) if names else f"; {label} takes no parameters"
+            raise ConfigError(f"unknown key protocol.{key}{hint}")
+    for p in rest:
+        if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
+            if p.name not in params:
+                raise ConfigError(f"protocol.{p.name} is required for protocol.name = {label}")
+    return factory
+
+
+def build(factory: Factory, label: str, info: NodeInfo, params: dict[str, Any]) -> Application:
+    """``factory(info, **params)``; errors name the protocol's field, a non-Application is refused."""
+    try:
+        app = factory(info, **params)
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith("protocol") else f"protocol.{msg}") from None
+    if not isinstance(app, Application):
+        raise ConfigError(
+            f"protocol.name = {label}: the factory returned {type(app).__name__}, not an Application"
+        )
+    return app
