@@ -163,7 +163,7 @@ def resolve(name: Any) -> Factory:
     """The factory ``protocol.name`` names; a ``ConfigError`` naming ``protocol.name`` otherwise."""
     if not isinstance(name, str):
         if callable(name):
-            return name  # type: ignore[no-any-return]
+            return name
         raise ConfigError(
             f"protocol.name must be a protocol name, 'module:attr' or a factory, got {type(name).__name__}"
         )
@@ -191,7 +191,7 @@ def resolve(name: Any) -> Factory:
         target = getattr(target, part)
     if not callable(target):
         raise ConfigError(f"protocol.name = {name!r} is a {type(target).__name__}, not a factory")
-    return target  # type: ignore[no-any-return]
+    return target
 
 
 def _signature(factory: Any, label: str) -> inspect.Signature:

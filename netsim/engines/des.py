@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import simpy
+from simpy.events import EventPriority
 
 from netsim import rng
 from netsim.channel import Channel
@@ -32,7 +33,8 @@ from protocols import registry
 
 __all__ = ["run_des", "build_world", "horizon_s"]
 
-_OBSERVER_PRIORITY = 2  # after every NORMAL (1) event at the same instant: the sample sees that instant done
+# after every NORMAL (1) event at the same instant: a sample sees that instant done
+_OBSERVER_PRIORITY = EventPriority(2)
 
 
 class _Recorder:
