@@ -5,7 +5,10 @@ error names the field path and the rule; unknown keys get the closest valid name
 Top-level ``description`` (text) and these tables (units in the key names):
 
 * ``run``: runs, seed, engine (fast | des), batch_runs — defaults for ``clocknet run``;
-  duration_s (des: global time simulated; default estimator.iterations × iteration_s).
+  duration_s (des: global time covered, default estimator.iterations × iteration_s; the
+  world runs until the slowest clock reads duration_s + ½ iteration_s, so every node
+  completes its local iterations up to duration_s, and ``relative`` records k ≤
+  duration_s / iteration_s).
 * ``network``: nodes, references (ids; ≥ 1), skew_ppm and offset_s (a number, a list per
   node, ``{uniform = [lo, hi]}`` or ``{normal = [mean, std]}``; references get 0 when drawn).
 * ``topology``: kind = static (edges) | markov (graphs, transition, dwell_s, initial) |

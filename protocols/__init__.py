@@ -1,5 +1,9 @@
-"""What runs on a node: applications built on the netsim kernel's ``Application`` interface."""
+"""What runs on a node: applications built on the netsim kernel's ``Application`` interface.
+
+``protocols.registry`` maps protocol names to factories (``relative``, ``free``, the user's).
+"""
 
 from protocols.beacon import Beacon
+from protocols.free import Free
 
-__all__ = ["Beacon"]
+__all__ = ["Beacon", "Free"]
