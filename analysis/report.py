@@ -110,48 +110,51 @@ def _point_report(
         return
     if rec["estimates"]:
         table = stats.error_stats(estimates, quantities=list(QUANTITIES))
-        last_k = int(table["k"].max())
-        final = table[(table["k"] == last_k) & ~table["node"].isin(scenario.references)]
-        summary = final[["quantity", "node", "n", "mean", "var", "rmse", "q5", "q95"]].copy()
-        use_theory = engine == "fast" and scenario.section("report")["theory"]
-        for q in QUANTITIES:
-            th = theory_for(scenario, q) if use_theory else None
-            steady = curve = None
-            if th is not None:
-                system, e0, p0 = th
-                curve = system.transient(last_k, initial_mean=e0, initial_distribution=p0)
-                try:
-                    steady = system.steady_state()
-                except ConfigError as exc:  # e.g. a reducible chain: the transient still applies
-                    doc.text(f"No steady state for {q}: {exc}.")
-                sel = summary["quantity"] == q
-                summary.loc[sel, "theory_var"] = summary.loc[sel, "node"].map(curve.variance.iloc[-1])
-                if steady is not None:
-                    summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
-                if q == QUANTITIES[0] and steady is not None:
-                    doc.headline(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: {steady.message}.")
-            for u in nodes:
-                name = fig_dir / f"fig3-{tag}-{q}-node{u}.png"
-                plots.plot_moments(table, u, q, transient=curve, steady=steady, path=name)
-                overlay = ", Monte Carlo vs theory" if th is not None else " (Monte Carlo)"
-                doc.figure(name, f"Fig. 3: {q} error of node {u}{overlay}")
-        doc.heading(f"Errors at the last iteration (k = {last_k})", 3)
-        doc.table(summary)
-        shown = summary[summary["node"].isin(nodes)] if summary["node"].nunique() > 8 else summary
-        doc.summary.append(f"errors at k = {last_k}:\n" + shown.to_string(index=False, float_format="%.4g"))
-        if len(shown) < len(summary):
-            spread = summary.groupby("quantity", observed=True)["rmse"].agg(["median", "max"])
-            count = summary["node"].nunique()
-            doc.summary.extend(
-                f"{q}: RMSE over {count} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
-                for q, r in spread.iterrows()
+        if len(table):  # the relative estimator's clock-parameter estimates (other protocols: time only)
+            last_k = int(table["k"].max())
+            final = table[(table["k"] == last_k) & ~table["node"].isin(scenario.references)]
+            summary = final[["quantity", "node", "n", "mean", "var", "rmse", "q5", "q95"]].copy()
+            use_theory = engine == "fast" and scenario.section("report")["theory"]
+            for q in QUANTITIES:
+                th = theory_for(scenario, q) if use_theory else None
+                steady = curve = None
+                if th is not None:
+                    system, e0, p0 = th
+                    curve = system.transient(last_k, initial_mean=e0, initial_distribution=p0)
+                    try:
+                        steady = system.steady_state()
+                    except ConfigError as exc:  # e.g. a reducible chain: the transient still applies
+                        doc.text(f"No steady state for {q}: {exc}.")
+                    sel = summary["quantity"] == q
+                    summary.loc[sel, "theory_var"] = summary.loc[sel, "node"].map(curve.variance.iloc[-1])
+                    if steady is not None:
+                        summary.loc[sel, "steady_var"] = summary.loc[sel, "node"].map(steady.variance)
+                    if q == QUANTITIES[0] and steady is not None:
+                        doc.headline(f"Theory (Lemma ss-var): ρ(𝒟_b) = {steady.rho:.6f}: {steady.message}.")
+                for u in nodes:
+                    name = fig_dir / f"fig3-{tag}-{q}-node{u}.png"
+                    plots.plot_moments(table, u, q, transient=curve, steady=steady, path=name)
+                    overlay = ", Monte Carlo vs theory" if th is not None else " (Monte Carlo)"
+                    doc.figure(name, f"Fig. 3: {q} error of node {u}{overlay}")
+            doc.heading(f"Errors at the last iteration (k = {last_k})", 3)
+            doc.table(summary)
+            shown = summary[summary["node"].isin(nodes)] if summary["node"].nunique() > 8 else summary
+            doc.summary.append(
+                f"errors at k = {last_k}:\n" + shown.to_string(index=False, float_format="%.4g")
             )
-        first_run = int(pd.read_parquet(estimates[0], columns=["run"])["run"].min())
-        first = pd.read_parquet(estimates[0], filters=[("run", "==", first_run)])
-        for q in QUANTITIES:
-            name = fig_dir / f"fig5-{tag}-{q}.png"
-            plots.plot_estimates(first, nodes, quantity=q, path=name)
-            doc.figure(name, f"Fig. 5: {q} estimates of nodes {nodes} in run {first_run}")
+            if len(shown) < len(summary):
+                spread = summary.groupby("quantity", observed=True)["rmse"].agg(["median", "max"])
+                count = summary["node"].nunique()
+                doc.summary.extend(
+                    f"{q}: RMSE over {count} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
+                    for q, r in spread.iterrows()
+                )
+            first_run = int(pd.read_parquet(estimates[0], columns=["run"])["run"].min())
+            first = pd.read_parquet(estimates[0], filters=[("run", "==", first_run)])
+            for q in QUANTITIES:
+                name = fig_dir / f"fig5-{tag}-{q}.png"
+                plots.plot_estimates(first, nodes, quantity=q, path=name)
+                doc.figure(name, f"Fig. 5: {q} estimates of nodes {nodes} in run {first_run}")
         time_rows = stats.error_stats(estimates, quantities=["time"], scale=1e6)
         if len(time_rows):
             t_final = time_rows[time_rows["k"] == time_rows["k"].max()]

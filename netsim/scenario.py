@@ -476,9 +476,12 @@ def _check_scales(m: dict[str, Any], skews_ppm: np.ndarray, offsets_s: np.ndarra
     """
     est, top, clk, sync = m["estimator"], m["topology"], m["clocks"], m["sync"]
     alpha = 1 + skews_ppm * 1e-6
-    horizon = (est["iterations"] + 1) * float(est["iteration_s"]) / float(alpha.min())
+    duration = m["run"].get("duration_s", est["iterations"] * float(est["iteration_s"]))
+    horizon = (float(duration) + float(est["iteration_s"])) / float(alpha.min())
     at_horizon, over = f"at the horizon {horizon:.4g} s", f"over the horizon {horizon:.4g} s"
     periods = []  # (field, period, what is counted)
+    if "sample_s" in m["record"]:
+        periods.append(("record.sample_s", m["record"]["sample_s"], "observer samples"))
     if top["kind"] == "markov" and top["dwell_s"] is not None:
         periods.append(("topology.dwell_s", top["dwell_s"], "Markov steps"))
     if top["kind"] in ("rwp", "random_walk") and top["snapshot_s"] is not None:
@@ -532,9 +535,9 @@ _SCALARS = frozenset({int, float, str, bool, type(None)})
 def _validate_seam(m: dict[str, Any], spec: Mapping[str, Any]) -> None:
     """run.duration_s, record.sample_s and the protocol table (its keys against its factory)."""
     if "duration_s" in m["run"]:
-        check_positive("run.duration_s", m["run"]["duration_s"])
+        check_positive("run.duration_s", m["run"]["duration_s"], maximum=MAX_TIME_S, unit=" s")
     if "sample_s" in m["record"]:
-        check_positive("record.sample_s", m["record"]["sample_s"])
+        check_positive("record.sample_s", m["record"]["sample_s"], maximum=MAX_TIME_S, unit=" s")
     from protocols import registry
 
     params = {k: v for k, v in m["protocol"].items() if k != "name"}

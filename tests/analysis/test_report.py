@@ -44,3 +44,23 @@ def test_markov_order_report(tmp_path) -> None:
     assert "8 distinct graphs in 20000 snapshots" in report.summary
     assert "flatten at order 1" in report.summary
     assert (report.path.parent / "fig7-p000.png").is_file()
+
+
+def test_report_of_a_protocol_without_clock_parameter_estimates(tmp_path) -> None:
+    """`free` records only the observer's time rows: the report shows them, no Fig. 3."""
+    spec = {
+        "run": {"runs": 2, "engine": "des", "duration_s": 20.0},
+        "network": {"nodes": 3, "references": [0], "skew_ppm": [0.0, 40.0, -25.0]},
+        "topology": {"kind": "static", "edges": [[0, 1], [1, 2]]},
+        "protocol": {"name": "free"},
+    }
+    out = Experiment(spec).run(tmp_path / "free", quiet=True)
+    report = write_report(out)
+    md = report.path.read_text()
+    assert "Global-time error (µs) at the last iteration" in md and "fig3" not in md
+    # free running: node 1's error at t = 20 s is 40 ppm · 20 s = 800 µs (no offsets, no jitter)
+    from netsim.experiment import read_table
+
+    e = read_table(out)
+    last = e[(e.quantity == "time") & (e.node == 1) & (e.t == 20.0)]["error"]
+    assert len(last) == 2 and np.allclose(last, 800e-6, rtol=0, atol=1e-9)

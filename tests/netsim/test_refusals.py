@@ -266,3 +266,17 @@ def test_cli_negative_seed(capsys: pytest.CaptureFixture[str]) -> None:
 def test_load_scenario_negative_seed() -> None:
     with pytest.raises(ConfigError, match=r"^seed must be >= 0, got -1$"):
         load_scenario(STATIC, seed=-1)
+
+
+@pytest.mark.parametrize(
+    "field, value, rule",
+    [
+        ("record.sample_s", 1e-12, "below the float64 resolution"),
+        ("run.duration_s", 1e300, r"must be <= 1e\+09 s"),
+    ],
+)
+def test_observer_periods_and_durations_are_bounded(field: str, value: float, rule: str) -> None:
+    overrides = {"protocol.name": "free", "run.engine": "des", field: value}
+    with pytest.raises(ConfigError, match=rule) as info:
+        netsim.load_scenario("paper-4node", overrides=overrides)
+    assert field in str(info.value) and "\n" not in str(info.value)
