@@ -522,13 +522,13 @@ class Experiment:
     ) -> Path:
         manifest = self._prepare(out)
         todo = self.pending(out)
-        self._check_disk(out, todo)
         t0 = time.perf_counter()
         total = sum(t.stop - t.start for t in self.tasks)
         bar = _progress(total, total - sum(t.stop - t.start for t in todo), quiet)
         walls: list[float] = []
         status = "failed"
         try:
+            self._check_disk(out, todo)
             for task, wall in self._dispatch(todo, out, executor, workers, address):
                 walls.append(wall)
                 bar.update(task.stop - task.start)
