@@ -71,6 +71,7 @@ from netsim.delay import (
     UniformDelay,
 )
 from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
+from netsim.topology import int_pairs
 from netsim.validate import (
     MAX_LENGTH_M,
     MAX_NODES,
@@ -269,7 +270,7 @@ def _per_node(
 def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]] | np.ndarray:
     if not isinstance(value, list | tuple):
         raise ConfigError(f"{field} must be a list of [u, v] pairs")
-    fast = _int_pairs(value)
+    fast = int_pairs(value)
     if fast is not None and (len(fast) == 0 or (fast.min() >= 0 and fast.max() < n)):
         return fast  # a well-formed list, checked at numpy speed (big edge lists)
     out = []
@@ -282,17 +283,6 @@ def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]] | np.ndarray
                 raise ConfigError(f"{field}[{i}] names node {node}, but network.nodes = {n} (ids 0..{n - 1})")
         out.append((u, v))
     return out
-
-
-def _int_pairs(value: Any) -> np.ndarray | None:
-    """``value`` as an (m, 2) int64 array if it is plainly a list of integer pairs, else None."""
-    try:
-        arr = np.asarray(value)
-    except (ValueError, TypeError, OverflowError):
-        return None
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.dtype.kind not in "iu":
-        return None
-    return arr.astype(np.int64, copy=False)
 
 
 def _pair(field: str, value: Any, check: Any = check_positive, **bounds: Any) -> tuple[float, float]:

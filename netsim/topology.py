@@ -32,7 +32,7 @@ class Topology(Protocol):
 
 def canonical_edges(edges: Iterable[Any], n_nodes: int, *, name: str = "edges") -> np.ndarray:
     """Validate an undirected edge list: ids in [0, n), no self-loops; (m, 2), u < v, sorted, unique."""
-    fast = _int_array(edges)
+    fast = int_pairs(edges)
     if fast is not None and (len(fast) == 0 or (fast.min() >= 0 and fast.max() < n_nodes)):
         if not (fast[:, 0] == fast[:, 1]).any():  # well formed: canonical at numpy speed
             lo, hi = fast.min(axis=1), fast.max(axis=1)
@@ -53,7 +53,7 @@ def canonical_edges(edges: Iterable[Any], n_nodes: int, *, name: str = "edges") 
     return arr.reshape(-1, 2)
 
 
-def _int_array(edges: Any) -> np.ndarray | None:
+def int_pairs(edges: Any) -> np.ndarray | None:
     """``edges`` as an (m, 2) int64 array if it plainly is one (lists or an array of ints), else None."""
     if not isinstance(edges, list | tuple | np.ndarray):
         return None
