@@ -252,9 +252,7 @@ def test_kill_9_of_the_parent_ends_its_workers_and_reads_as_interrupted(tmp_path
     assert folder.status() == "interrupted (its writer was killed)"  # … and what readers are told
     code, _, err = cli(capsys, "report", str(out))
     assert code == 2 and "missing" in err
-    code, stdout, _ = cli(capsys, "report", str(out), "--partial")
-    assert code == 0 and "PARTIAL REPORT" in stdout
-    assert "status interrupted (its writer was killed)" in (out / "report" / "report.md").read_text()
+    # (--partial on damaged folders: test_damage_is_refused_reported_partially_and_repaired)
     rerun = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True)
     assert rerun.returncode == 0, rerun.stderr
     clean = tmp_path / "clean"
