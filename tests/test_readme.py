@@ -21,7 +21,7 @@ def test_readme_has_examples() -> None:
 @pytest.mark.parametrize("code", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])
 def test_readme_example_runs(code: str, tmp_path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, str(README), "exec"), {"__name__": "readme"})
+    exec(compile(code, str(README), "exec"), {"__name__": "__main__"})  # as `python file.py` runs it
 
 
 def test_readme_commands_are_the_ones_ci_runs() -> None:
