@@ -95,9 +95,9 @@ def _report_nodes(scenario: Any) -> list[int]:
 def _point_report(
     doc: _Doc, folder: store.Folder, fig_dir: Path, point: int, label: dict[str, Any], partial: bool
 ) -> None:
-    from netsim.experiment import read_scenario
+    from netsim.experiment import point_scenario
 
-    scenario = read_scenario(folder.out, point)
+    scenario = point_scenario(folder, point)
     engine = folder.identity["engine"]
     tag = f"p{point:03d}"
     nodes = _report_nodes(scenario)

@@ -2,9 +2,12 @@
 
 Estimates are deliberately simple upper-leaning bounds from the scenario alone:
 
-* rows per run — fast: estimates 2·n·(K+1), topology K; des: estimates 3·n·(K+1)
-  (log_skew, offset, time), measurements 2·E·K, messages (2·rounds + 1)·E·K,
-  topology K+1 — with E the expected number of undirected edges (static: the list;
+* rows per run — fast: estimates 2·n·(K+1), topology K; des, with S = duration/sample_s
+  + 1 observer samples and K the iterations in the duration: estimates n·S (time) +
+  2·n·(K+1) (log_skew, offset), measurements 2·E·K, messages (2·rounds + 1)·E·K,
+  topology S — for the relative protocol; other protocols are counted as the relative
+  one's message load (their own rows are unknown beforehand) — with E the expected
+  number of undirected edges (static: the list;
   markov: the largest graph; range topologies: n(n−1)/2 · P(|P₁−P₂| ≤ r) for uniform
   positions in the area, times (1 − failure_p), times 1.5 for Random Waypoint's
   central concentration), and only the tables ``record`` keeps;
@@ -113,12 +116,14 @@ def estimate(scenario: Any, runs: int, engine: str, batch_runs: int = 100) -> Co
     else:
         E = expected_edges(scenario)
         rounds = int(scenario.section("sync")["rounds"])
+        K = int(scenario.duration_s / float(scenario.section("estimator")["iteration_s"]))
+        samples = math.floor(scenario.duration_s / scenario.sample_s) + 1.0
         messages = (2 * rounds + 1) * E * K
         per_run = {
-            "estimates": 3.0 * n * (K + 1),
+            "estimates": n * samples + 2.0 * n * (K + 1),
             "measurements": 2.0 * E * K,
             "messages": messages,
-            "topology": K + 1.0,
+            "topology": samples,
         }
         events = 2 * messages + n * K * (rounds + 2)
     rows = {name: per_run.get(name, 0.0) * runs if record.get(name, True) else 0.0 for name in SCHEMAS}
@@ -156,20 +161,26 @@ def parse_size(field: str, value: Any) -> int:
 
 
 def format_bytes(n: float) -> str:
-    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
-        if abs(n) < 1000 or unit == "PB":
+    """Binary units, as ``parse_size`` reads them (8G = 8 GiB)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024:
             return f"{n:.3g} {unit}"
-        n /= 1000
-    return f"{n:.3g} PB"  # pragma: no cover
+        n /= 1024
+    return f"{n:.3g} PiB"
 
 
-def check_memory(cost: Cost, budget: float | None, what: str, knobs: str) -> None:
-    """Refuse ``cost`` if its peak memory exceeds ``budget`` bytes (None: no check)."""
+def check_memory(
+    cost: Cost, budget: float | None, what: str, knobs: str, *, limit: str = "available"
+) -> None:
+    """Refuse ``cost`` if its peak memory exceeds ``budget`` bytes (None: no check).
+
+    ``limit`` says what the budget is ("available": free memory; "the --max-memory limit").
+    """
     if budget is not None and cost.peak_bytes > budget:
         raise ConfigError(
             f"{what} needs ≈ {format_bytes(cost.peak_bytes)} of memory "
-            f"({format_bytes(cost.table_bytes)} of tables), more than the {format_bytes(budget)} "
-            f"available; {knobs}"
+            f"({format_bytes(cost.table_bytes)} of tables), more than {format_bytes(budget)} "
+            f"({limit}); {knobs}"
         )
 
 

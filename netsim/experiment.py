@@ -53,6 +53,7 @@ __all__ = [
     "read_table",
     "read_results",
     "read_scenario",
+    "point_scenario",
     "EXECUTORS",
 ]
 
@@ -217,7 +218,7 @@ def _short(path: Path, limit: int = 120) -> str:
 
 
 def _differences(old: Any, new: Any, path: str = "") -> list[str]:
-    """Dotted paths where two identities differ (the first few)."""
+    """Dotted paths where two identities differ."""
     if isinstance(old, dict) and isinstance(new, dict):
         out: list[str] = []
         for key in sorted(set(old) | set(new), key=str):
@@ -280,9 +281,11 @@ class Experiment:
             self.points.append(load_scenario(point, seed=self.seed))
         self.scenario = base
         self._identity: dict[str, Any] | None = None
+        self._check_points()
         self.max_memory = None if max_memory is None else cost.parse_size("max_memory", max_memory)
         self._auto_task_runs = task_runs is None
         self._layout(self._size_tasks(task_runs))
+        self.identity()  # refuses what cannot be stored (a callable rule) before anything runs
 
     def _layout(self, task_runs: int) -> None:
         self.task_runs = task_runs
@@ -292,6 +295,12 @@ class Experiment:
             for p in range(len(self.points))
             for b, (start, stop) in enumerate(store.batch_layout(self.runs, task_runs))
         ]
+
+    @property
+    def _limit(self) -> str:
+        return (
+            "the max_memory limit" if self.max_memory is not None else "a per-core share of the free memory"
+        )
 
     def memory_budget(self) -> float | None:
         """Peak bytes one task may use: ``max_memory``, else the free memory's share per core."""
@@ -321,7 +330,9 @@ class Experiment:
         )
         budget = self.memory_budget()
         first = min(unit, self.runs)
-        cost.check_memory(per_run.scaled(first), budget, f"one task of {first} runs", _KNOBS)
+        cost.check_memory(
+            per_run.scaled(first), budget, f"one task of {first} runs", _KNOBS, limit=self._limit
+        )
         cost.check_compute(self.estimate_cost(), f"{self.runs} runs × {len(self.points)} points")
         fewest = math.ceil(math.ceil(self.runs / MAX_BATCHES) / unit) * unit  # runs per task, at least
         if task_runs is not None:
@@ -357,9 +368,11 @@ class Experiment:
         """What fixes the tables: a directory holds one experiment."""
         if self._identity is None:
             self._identity = self._make_identity()
+            self._experiment_id = store.experiment_id(self._identity)
         return self._identity  # shared: read, never mutated
 
-    def _make_identity(self) -> dict[str, Any]:
+    def _check_points(self) -> None:
+        """What no results folder can hold: a point the engine cannot run, a factory object."""
         from netsim.engines import check_engine
 
         for point in self.points:
@@ -372,6 +385,8 @@ class Experiment:
                     'stored in a results directory; give it as "package.module:attr" '
                     "(or use netsim.run for objects)"
                 )
+
+    def _make_identity(self) -> dict[str, Any]:
         try:
             text = json.dumps(
                 {
@@ -393,7 +408,9 @@ class Experiment:
 
     @property
     def experiment_id(self) -> str:
-        return store.experiment_id(self.identity())
+        """SHA-256 of the identity: the tag of every batch (computed with the identity)."""
+        self.identity()
+        return self._experiment_id
 
     def point_seed(self, point: int) -> np.random.SeedSequence:
         return rng.seed_sequence(self.seed, "point", point)
@@ -411,10 +428,9 @@ class Experiment:
         identity = self.identity()
         return {
             "identity": identity,
-            "experiment_id": store.experiment_id(identity),
+            "experiment_id": self.experiment_id,
             "cost": self._cost_summary(),
             "labels": self.labels,
-            "batches_per_point": len(self.tasks) // max(len(self.points), 1),
             "versions": _versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "timing": {"sessions": []},
@@ -435,11 +451,20 @@ class Experiment:
             "memory_budget_bytes": None if (b := self.memory_budget()) is None else int(b),
         }
 
+    def _adopt_batch_size(self, out: Path) -> None:
+        """Without a manifest: lay out as the first batch on disk was, if the size was automatic."""
+        try:
+            start, stop = json.loads((out / store.batch_name(0, 0) / store.META).read_text())["runs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return
+        unit = self.batch_runs if self.engine == "fast" else 1
+        if self._auto_task_runs and start == 0 and 0 < stop < self.runs and stop % unit == 0:
+            self._layout(self._size_tasks(int(stop)))
+
     def _prepare(self, out: Path) -> dict[str, Any]:
         """Under the lock: the manifest (checked, or rebuilt), stale temporaries removed."""
         manifest_path = out / store.MANIFEST
         identity = self.identity()
-        exp_id = store.experiment_id(identity)
         try:
             manifest = store.Folder.open(out).manifest
         except ConfigError:
@@ -459,6 +484,8 @@ class Experiment:
         else:
             others = [p for p in out.iterdir() if p.name != store.LOCK_NAME and not p.name.startswith(".")]
             if manifest_path.exists() or others:
+                self._adopt_batch_size(out)
+                exp_id = self.experiment_id
                 # a damaged or missing manifest is rebuilt only if every batch here is ours
                 for meta in out.glob("point-*/batch-*/meta.json"):
                     try:
@@ -479,7 +506,6 @@ class Experiment:
             manifest = self._new_manifest()
         store.remove_stale(out, locked=True)  # left by a killed writer; we hold the lock
         manifest["status"] = "running"
-        manifest["writer"] = {"pid": os.getpid(), "host": socket.gethostname()}
         store.write_json(manifest_path, manifest)
         return manifest
 
@@ -521,13 +547,15 @@ class Experiment:
         self, out: Path, executor: str, workers: int | None, address: str | None, quiet: bool
     ) -> Path:
         manifest = self._prepare(out)
-        todo = self.pending(out)
         t0 = time.perf_counter()
-        total = sum(t.stop - t.start for t in self.tasks)
-        bar = _progress(total, total - sum(t.stop - t.start for t in todo), quiet)
         walls: list[float] = []
         status = "failed"
+        todo: list[Task] = list(self.tasks)
+        bar = None
         try:
+            todo = self.pending(out)  # hashes every batch: inside, so Ctrl-C here is an honest interruption
+            total = sum(t.stop - t.start for t in self.tasks)
+            bar = _progress(total, total - sum(t.stop - t.start for t in todo), quiet)
             self._check_disk(out, todo)
             for task, wall in self._dispatch(todo, out, executor, workers, address):
                 walls.append(wall)
@@ -538,7 +566,8 @@ class Experiment:
             left = len(self._unfinished(out, todo, deep=False))
             raise Interrupted(len(self.tasks) - left, len(self.tasks), len(todo) - left) from None
         finally:
-            bar.close()
+            if bar is not None:
+                bar.close()
             session = {
                 "executor": executor,
                 "workers": workers,
@@ -547,9 +576,9 @@ class Experiment:
                 "task_s": sum(walls),
             }
             manifest["timing"]["sessions"].append(session)
-            complete = not self._unfinished(out, todo, deep=False)  # the rest verified at the start
-            manifest["status"] = "complete" if complete else ("incomplete" if status == "done" else status)
-            manifest.pop("writer", None)
+            if status == "done":  # every batch verified at the start or committed since
+                status = "incomplete" if self._unfinished(out, todo, deep=False) else "complete"
+            manifest["status"] = status
             store.write_json(out / store.MANIFEST, manifest)
         return out
 
@@ -557,8 +586,8 @@ class Experiment:
         self, todo: list[Task], out: Path, executor: str, workers: int | None, address: str | None
     ) -> Iterator[tuple[Task, float]]:
         exp_id = self.experiment_id
-        local = executor != "dask" or address is None  # workers on this machine watch this process
-        watch = os.getpid() if local and executor == "dask" else None  # pool workers watch via their init
+        # a local Dask cluster's workers watch this process (pool workers do it from their initializer)
+        watch = os.getpid() if executor == "dask" and address is None else None
         args = [
             (
                 self.points[t.point],
@@ -671,20 +700,21 @@ def _concat(files: list[Path], out: str | Path, point: int) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
 
 
-def _scenario(folder: store.Folder, point: int) -> Scenario:
+def point_scenario(folder: store.Folder, point: int) -> Scenario:
+    """The scenario of grid point ``point`` of an open results folder."""
     spec = folder.manifest["identity"]["scenario"]
-    for field, value in folder.manifest["labels"][folder._point(point)].items():
+    for field, value in folder.manifest["labels"][folder.check_point(point)].items():
         spec = set_field(spec, field, value)
     return load_scenario(spec, seed=folder.manifest["identity"]["seed"])
 
 
 def read_scenario(out: str | Path, point: int = 0) -> Scenario:
     """The scenario of grid point ``point``, rebuilt from the manifest."""
-    return _scenario(store.Folder.open(out), point)
+    return point_scenario(store.Folder.open(out), point)
 
 
 def read_results(out: str | Path, point: int = 0, *, partial: bool = False) -> Results:
     """All four tables of a grid point as ``Results`` (verified as ``read_table``)."""
     folder = store.Folder.open(out)
     tables = {name: _concat(folder.files(name, point, partial=partial), out, point) for name in TABLES}
-    return Results(_scenario(folder, point), folder.manifest["identity"]["engine"], **tables)
+    return Results(point_scenario(folder, point), folder.manifest["identity"]["engine"], **tables)

@@ -73,6 +73,7 @@ from netsim.delay import (
 from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
 from netsim.topology import int_pairs
 from netsim.validate import (
+    MAX_EVENTS,
     MAX_LENGTH_M,
     MAX_NODES,
     MAX_SKEW_PPM,
@@ -267,22 +268,18 @@ def _per_node(
     return np.full(n, check_bounded(field, value, bound, unit))
 
 
-def _edges(field: str, value: Any, n: int) -> list[tuple[int, int]] | np.ndarray:
+def _edges(field: str, value: Any, n: int) -> None:
+    """Refuse anything but a list of [u, v] id pairs, naming the first bad element."""
     if not isinstance(value, list | tuple):
         raise ConfigError(f"{field} must be a list of [u, v] pairs")
-    fast = int_pairs(value)
-    if fast is not None and (len(fast) == 0 or (fast.min() >= 0 and fast.max() < n)):
-        return fast  # a well-formed list, checked at numpy speed (big edge lists)
-    out = []
+    if int_pairs(value, n) is not None:
+        return  # a well-formed list, checked at numpy speed (big edge lists)
     for i, e in enumerate(value):
         if not isinstance(e, list | tuple) or len(e) != 2:
             raise ConfigError(f"{field}[{i}] must be a pair [u, v], got {show(e)}")
-        u, v = (check_int(f"{field}[{i}][{j}]", x, minimum=0) for j, x in enumerate(e))
-        for node in (u, v):
-            if node >= n:
-                raise ConfigError(f"{field}[{i}] names node {node}, but network.nodes = {n} (ids 0..{n - 1})")
-        out.append((u, v))
-    return out
+        for j, x in enumerate(e):
+            if check_int(f"{field}[{i}][{j}]", x, minimum=0) >= n:
+                raise ConfigError(f"{field}[{i}] names node {x}, but network.nodes = {n} (ids 0..{n - 1})")
 
 
 def _pair(field: str, value: Any, check: Any = check_positive, **bounds: Any) -> tuple[float, float]:
@@ -402,9 +399,18 @@ def _validate(m: dict[str, Any], n: int) -> None:
         raise ConfigError(f"sync.min_rounds must be <= sync.rounds, got {sync['min_rounds']} > {rounds}")
     spacing = check_positive("sync.spacing_s", sync["spacing_s"], maximum=MAX_TIME_S, unit=" s")
     start = check_nonnegative("sync.start_s", sync["start_s"], maximum=MAX_TIME_S, unit=" s")
-    check_int("sync.window", sync["window"], minimum=1)
+    window = check_int("sync.window", sync["window"], minimum=1)
+    if window > MAX_EVENTS:
+        raise ConfigError(f"sync.window must be <= {MAX_EVENTS:.0e} sessions, got {show(window)}")
     if sync["window_s"] is not None:
-        check_positive("sync.window_s", sync["window_s"], allow_inf=True)
+        span = check_positive("sync.window_s", sync["window_s"], allow_inf=True)
+        if math.isfinite(span) and span > MAX_TIME_S:
+            raise ConfigError(f"sync.window_s must be <= {MAX_TIME_S:g} s or inf, got {span:g} s")
+        if window > 1 and span <= est["iteration_s"]:  # a fit needs rounds of two sessions
+            raise ConfigError(
+                f"sync.window_s = {span:g} s keeps only one session (sessions are estimator.iteration_s = "
+                f"{est['iteration_s']:g} s apart); use > {est['iteration_s']:g} s, or sync.window = 1"
+            )
     if sync["fit"] not in ("ls", "min_delay"):
         raise ConfigError(f"sync.fit must be 'ls' or 'min_delay', got {show(sync['fit'])}")
     if start + rounds * spacing >= est["iteration_s"]:
@@ -549,7 +555,7 @@ def _validate_seam(m: dict[str, Any], spec: Mapping[str, Any]) -> None:
 
 def _freeze(value: Any) -> Any:
     """Read-only copy: mappings become MappingProxyType, lists become tuples."""
-    if type(value) in (list, tuple) or isinstance(value, list | tuple):
+    if isinstance(value, list | tuple):
         if all(type(v) in _SCALARS for v in value):  # a leaf list (e.g. one edge): copied in C
             return tuple(value)
         return tuple(_freeze(v) for v in value)
@@ -560,7 +566,7 @@ def _freeze(value: Any) -> Any:
 
 def _thaw(value: Any) -> Any:
     """Plain dicts and lists again (JSON/TOML-ready)."""
-    if type(value) in (list, tuple) or isinstance(value, list | tuple):
+    if isinstance(value, list | tuple):
         if all(type(v) in _SCALARS for v in value):
             return list(value)
         return [_thaw(v) for v in value]

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from netsim.trace import SCHEMAS
 from netsim.validate import ConfigError
 
 __all__ = [
@@ -140,8 +141,11 @@ def holder(out: str | Path) -> dict[str, Any] | None:
 class Lock:
     """An exclusive writer's lock on a results folder (``with Lock(out): …``)."""
 
-    def __init__(self, out: str | Path) -> None:
+    def __init__(self, out: str | Path, *, record: bool = True, wait_s: float = 0.5) -> None:
+        """``record``: write this process's pid and host (a writer; a reader's brief cleanup does not);
+        ``wait_s``: how long to wait for a brief holder (a reader checking the lock) before refusing."""
         self.path = Path(out) / LOCK_NAME
+        self.record, self.wait_s = record, wait_s
         self._file: IO[Any] | None = None
 
     def acquire(self) -> None:
@@ -151,17 +155,22 @@ class Lock:
             raise ConfigError(
                 f"out: cannot write {self.path} ({exc.strerror or exc}); choose another --out"
             ) from None
-        if not _try_flock(f, exclusive=True):
+        deadline = time.monotonic() + self.wait_s
+        while not _try_flock(f, exclusive=True):
+            if time.monotonic() < deadline:
+                time.sleep(0.02)
+                continue
             f.close()
             raise ConfigError(
                 f"out: {self.path.parent} is being written by {_describe(_lock_info(self.path))}; "
                 "wait for it to finish or choose another --out"
             )
-        f.seek(0)
-        f.truncate()
-        since = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": since}))
-        f.flush()
+        if self.record:
+            f.seek(0)
+            f.truncate()
+            since = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+            f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "since": since}))
+            f.flush()
         self._file = f
 
     def release(self) -> None:
@@ -196,7 +205,12 @@ def commit_batch(tmp: Path, final: Path, meta: dict[str, Any]) -> None:
         trash = final.with_name(f".{final.name}.{os.getpid()}.old.tmp")
         os.replace(final, trash)
         shutil.rmtree(trash, ignore_errors=True)
-    os.replace(tmp, final)
+    try:
+        os.replace(tmp, final)
+    except OSError:  # a retried twin committed in between: keep it if it verifies
+        if _check_batch(final, tuple(meta["runs"]), meta["experiment"], deep=True) is not None:
+            raise
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 # -- reading -------------------------------------------------------------------------
@@ -221,24 +235,40 @@ def _check_batch(path: Path, runs: tuple[int, int], exp_id: str, deep: bool) -> 
         return "meta.json missing"
     except (OSError, ValueError):
         return "meta.json damaged"
-    if not isinstance(meta, dict) or not isinstance(meta.get("files"), dict):
+    if not _well_formed(meta):
         return "meta.json damaged"
-    if meta.get("experiment") != exp_id:
+    if meta["experiment"] != exp_id:
         return "foreign (written by another experiment)"
-    if list(meta.get("runs", [])) != list(runs):
-        return f"foreign (holds runs {meta.get('runs')}, expected {list(runs)})"
+    if list(meta["runs"]) != list(runs):
+        return f"foreign (holds runs {meta['runs']}, expected {list(runs)})"
+    for name in SCHEMAS:  # every batch holds every table (an empty one if not recorded)
+        if f"{name}.parquet" not in meta["files"]:
+            return f"{name}.parquet not recorded in meta.json"
     for name, want in sorted(meta["files"].items()):
         f = path / name
         try:
             size = f.stat().st_size
         except OSError:
             return f"{name} missing"
-        if size != want.get("bytes"):
-            how = "truncated" if size < want.get("bytes", 0) else "altered"
-            return f"{name} {how} ({size} of {want.get('bytes')} bytes)"
-        if deep and file_digest(f)["sha256"] != want.get("sha256"):
+        if size != want["bytes"]:
+            how = "truncated" if size < want["bytes"] else "altered"
+            return f"{name} {how} ({size} of {want['bytes']} bytes)"
+        if deep and file_digest(f)["sha256"] != want["sha256"]:
             return f"{name} damaged (SHA-256 mismatch)"
     return None
+
+
+def _well_formed(meta: Any) -> bool:
+    """A meta.json as ``commit_batch`` writes it: experiment id, [start, stop], size and hash per file."""
+    if not isinstance(meta, dict) or not isinstance(meta.get("experiment"), str):
+        return False
+    runs, files = meta.get("runs"), meta.get("files")
+    if not (isinstance(runs, list) and len(runs) == 2 and isinstance(files, dict)):
+        return False
+    return all(
+        isinstance(w, dict) and isinstance(w.get("bytes"), int) and isinstance(w.get("sha256"), str)
+        for w in files.values()
+    )
 
 
 @dataclass
@@ -273,17 +303,18 @@ class Folder:
         return dict(self.manifest["identity"])
 
     @functools.cached_property
+    def layout(self) -> list[tuple[int, int]]:
+        """Every point's batches: run ranges [start, stop)."""
+        ident = self.identity
+        return batch_layout(int(ident["runs"]), int(ident["task_runs"]))
+
+    @functools.cached_property
     def experiment_id(self) -> str:
         return str(self.manifest.get("experiment_id") or experiment_id(self.identity))
 
     @property
     def n_points(self) -> int:
         return len(self.manifest["labels"])
-
-    @property
-    def layout(self) -> list[tuple[int, int]]:
-        ident = self.identity
-        return batch_layout(int(ident["runs"]), int(ident["task_runs"]))
 
     def problem(self, point: int, batch: int) -> str | None:
         """What is wrong with batch ``batch`` of ``point`` (None: it verifies); cached."""
@@ -295,7 +326,7 @@ class Folder:
 
     def problems(self, point: int | None = None) -> list[Problem]:
         """Every expected batch (of ``point``, or all) that is missing or damaged."""
-        points = range(self.n_points) if point is None else [self._point(point)]
+        points = range(self.n_points) if point is None else [self.check_point(point)]
         return [
             Problem(batch_name(p, b), reason)
             for p in points
@@ -303,7 +334,8 @@ class Folder:
             if (reason := self.problem(p, b)) is not None
         ]
 
-    def _point(self, point: int) -> int:
+    def check_point(self, point: int) -> int:
+        """``point`` if it is a grid point of this folder; else a ConfigError."""
         if isinstance(point, bool) or not isinstance(point, int) or not 0 <= point < self.n_points:
             raise ConfigError(f"point must be an integer in 0..{self.n_points - 1}, got {point!r}")
         return point
@@ -327,7 +359,7 @@ class Folder:
 
         A missing or damaged batch raises a ``ConfigError`` naming it, unless ``partial``.
         """
-        point = self._point(point)
+        point = self.check_point(point)
         bad = self.problems(point)
         if bad and not partial:
             raise self.refusal(bad)
@@ -359,7 +391,7 @@ def remove_stale(out: str | Path, *, locked: bool = False) -> int:
     """
     out = Path(out)
     if not locked:
-        lock = Lock(out)
+        lock = Lock(out, record=False, wait_s=0.0)
         try:
             lock.acquire()
         except ConfigError:

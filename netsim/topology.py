@@ -32,12 +32,11 @@ class Topology(Protocol):
 
 def canonical_edges(edges: Iterable[Any], n_nodes: int, *, name: str = "edges") -> np.ndarray:
     """Validate an undirected edge list: ids in [0, n), no self-loops; (m, 2), u < v, sorted, unique."""
-    fast = int_pairs(edges)
-    if fast is not None and (len(fast) == 0 or (fast.min() >= 0 and fast.max() < n_nodes)):
-        if not (fast[:, 0] == fast[:, 1]).any():  # well formed: canonical at numpy speed
-            lo, hi = fast.min(axis=1), fast.max(axis=1)
-            key = np.unique(lo * n_nodes + hi)  # lexicographic (u, v) order as one int64 sort
-            return np.column_stack([key // n_nodes, key % n_nodes]).reshape(-1, 2)
+    fast = int_pairs(edges, n_nodes)
+    if fast is not None and not (fast[:, 0] == fast[:, 1]).any():  # well formed: canonical at numpy speed
+        lo, hi = fast.min(axis=1), fast.max(axis=1)
+        key = np.unique(lo * n_nodes + hi)  # lexicographic (u, v) order as one int64 sort
+        return np.column_stack([key // n_nodes, key % n_nodes]).reshape(-1, 2)
     rows = [tuple(e) for e in edges]
     if any(len(r) != 2 for r in rows):
         raise ConfigError(f"{name} must be pairs (u, v), got {rows!r}")
@@ -53,8 +52,11 @@ def canonical_edges(edges: Iterable[Any], n_nodes: int, *, name: str = "edges") 
     return arr.reshape(-1, 2)
 
 
-def int_pairs(edges: Any) -> np.ndarray | None:
-    """``edges`` as an (m, 2) int64 array if it plainly is one (lists or an array of ints), else None."""
+def int_pairs(edges: Any, n_nodes: int) -> np.ndarray | None:
+    """``edges`` as an (m, 2) int64 array if it plainly is one, every id in 0..n_nodes−1; else None.
+
+    The numpy fast path of edge validation; None sends the caller to its element-wise checks
+    (which name the offending element)."""
     if not isinstance(edges, list | tuple | np.ndarray):
         return None
     try:
@@ -62,6 +64,8 @@ def int_pairs(edges: Any) -> np.ndarray | None:
     except (ValueError, TypeError, OverflowError):
         return None
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.dtype.kind not in "iu":
+        return None
+    if len(arr) and (arr.min() < 0 or arr.max() >= n_nodes):
         return None
     return arr.astype(np.int64, copy=False)
 

@@ -69,17 +69,6 @@ class PairwiseEstimate:
     offset_mid_s: float
     offset_mid_var: float
     rounds: int
-    alpha_offset_cov: float = math.nan  # Cov(α̂_uv, offset at the centroid)
-
-    def offset_var_at(self, tau_v_s: float) -> float:
-        """Var of the fitted offset τ_u − τ_v at v's clock reading ``tau_v_s`` (s²).
-
-        Var b_mid + d²·Var α̂ + 2d·Cov(α̂, b_mid), d = tau_v_s − τ̄_v: the centroid's
-        variance plus the slope's, extrapolated.
-        """
-        d = tau_v_s - self.tau_v_mid_s
-        var_a = self.log_alpha_var * self.alpha**2
-        return self.offset_mid_var + d * d * var_a + 2 * d * self.alpha_offset_cov
 
 
 def estimate_pairwise(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray, t4: np.ndarray) -> PairwiseEstimate:
@@ -126,7 +115,6 @@ def estimate_pairwise(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray, t4: np.nda
         offset_mid_s=float(b_mid),
         offset_mid_var=float(var_bmid),
         rounds=m,
-        alpha_offset_cov=float(cov_ab),
     )
 
 

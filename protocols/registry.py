@@ -128,9 +128,9 @@ _REGISTRY: dict[str, Factory] = dict(BUILTIN)
 
 
 def describe(factory: Any) -> str:
-    """The first line of the factory's docstring."""
-    doc = inspect.getdoc(factory) or ""
-    return doc.strip().split("\n")[0] if doc.strip() else ""
+    """The first line of the factory's own docstring (not one inherited from ``Application``)."""
+    doc = inspect.cleandoc(getattr(factory, "__doc__", None) or "")
+    return doc.split("\n")[0] if doc else ""
 
 
 def protocols() -> dict[str, str]:

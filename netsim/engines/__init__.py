@@ -74,16 +74,16 @@ def run(
     batch_runs = check_int(
         "batch_runs", defaults["batch_runs"] if batch_runs is None else batch_runs, minimum=1
     )
-    if engine in ("fast", "des"):
-        need = cost.estimate(spec, runs, engine, batch_runs)
-        cost.check_compute(need, f"netsim.run of {runs} runs")
-        cost.check_memory(
-            need,
-            cost.available_memory(),
-            f"netsim.run of {runs} runs",
-            "use fewer runs, keep fewer tables (record.*), or netsim.experiment.Experiment, "
-            "which stores its batches on disk",
-        )
+    check_engine(spec, engine)
+    need = cost.estimate(spec, runs, engine, batch_runs)
+    cost.check_compute(need, f"netsim.run of {runs} runs")
+    cost.check_memory(
+        need,
+        cost.available_memory(),
+        f"netsim.run of {runs} runs",
+        "use fewer runs, keep fewer tables (record.*), or netsim.experiment.Experiment, "
+        "which stores its batches on disk",
+    )
     return run_batch(
         spec,
         0,
@@ -101,7 +101,7 @@ def check_engine(scenario: Scenario, engine: str) -> None:
     if engine != "fast":
         return
     name = scenario.protocol_name
-    if not (isinstance(name, str) and name == "relative"):
+    if name != "relative":
         from protocols.registry import factory_label
 
         raise ConfigError(

@@ -25,6 +25,8 @@ SMALL = {
 
 
 def refused(build, rule: str, limit_s: float = 10.0) -> str:
+    """``build`` raises a one-line ConfigError matching ``rule`` within ``limit_s`` (the work it
+    refuses would take hours to days; the refusals take well under a second here)."""
     t0 = time.monotonic()
     with pytest.raises(ConfigError, match=rule) as info:
         build()
@@ -56,7 +58,9 @@ def test_the_estimate_is_exact_for_the_fast_engine_and_an_upper_bound_for_des() 
     est = cost.estimate(sc, 40, "fast", 20)
     assert est.rows["estimates"] == len(res.estimates) == 40 * 4 * 21 * 2
     assert est.rows["topology"] == len(res.topology)
-    assert est.table_bytes == pytest.approx(len(res.estimates) * 57 + len(res.topology) * 32)
+    # bytes per row from the schema: 8 per int64/float64 column, 1 per category code
+    assert cost.ROW_BYTES["estimates"] == 7 * 8 + 1 and cost.ROW_BYTES["topology"] == 4 * 8
+    assert est.table_bytes == len(res.estimates) * 57 + len(res.topology) * 32
     des = netsim.load_scenario({**SMALL, "estimator": {"iterations": 10}})
     got = netsim.run(des, runs=2, engine="des")
     bound = cost.estimate(des, 2, "des")
@@ -73,7 +77,18 @@ def test_tasks_are_sized_by_memory_and_the_tables_do_not_depend_on_it(tmp_path) 
     a, b = tight.run(tmp_path / "a", quiet=True), loose.run(tmp_path / "b", quiet=True)
     pd.testing.assert_frame_equal(read_table(a), read_table(b), check_categorical=False)
     # a resume under another budget keeps the folder's layout instead of refusing it
+    stamps = {p: p.stat().st_mtime_ns for p in a.glob("point-000/batch-*/meta.json")}
+    resumed = Experiment(SMALL)
+    resumed.run(a, quiet=True)
+    assert (
+        resumed.task_runs == 40
+        and json.loads((a / "manifest.json").read_text())["identity"]["task_runs"] == 40
+    )
+    assert {p: p.stat().st_mtime_ns for p in a.glob("point-000/batch-*/meta.json")} == stamps
+    # … and so does a rebuild of its lost manifest
+    (a / "manifest.json").unlink()
     Experiment(SMALL).run(a, quiet=True)
+    assert {p: p.stat().st_mtime_ns for p in a.glob("point-000/batch-*/meta.json")} == stamps
     refused(lambda: Experiment(SMALL, max_memory=int(per_run * 10)), "one task of 20 runs needs")
     refused(lambda: Experiment(SMALL, task_runs=200, max_memory=int(per_run * 45)), "task_runs = 200 needs")
 
@@ -81,7 +96,7 @@ def test_tasks_are_sized_by_memory_and_the_tables_do_not_depend_on_it(tmp_path) 
 def test_results_that_cannot_fit_on_the_disk_are_refused(tmp_path, monkeypatch) -> None:
     Usage = namedtuple("Usage", "total used free")
     monkeypatch.setattr(shutil, "disk_usage", lambda path: Usage(10**9, 10**9 - 1000, 1000))
-    refused(lambda: Experiment(SMALL).run(tmp_path / "full", quiet=True), "of disk, 1 KB free")
+    refused(lambda: Experiment(SMALL).run(tmp_path / "full", quiet=True), r"of disk, 1e\+03 B free")
     assert json.loads((tmp_path / "full" / "manifest.json").read_text())["status"] == "failed"
 
 
@@ -110,7 +125,7 @@ def test_a_big_edge_list_is_validated_once(tmp_path, monkeypatch) -> None:
     assert calls["n"] == 0  # the tasks reuse the validated scenario
     again = pickle.loads(pickle.dumps(exp.points[0]))  # what a process or Dask worker receives
     assert calls["n"] == 0 and again.to_dict() == exp.points[0].to_dict()
-    assert time.monotonic() - t0 < 60
+    assert time.monotonic() - t0 < 60  # was minutes per task before; ≈ 2 s on this machine
     # the numpy fast path agrees with the element-wise rules on what it accepts and refuses
     with pytest.raises(ConfigError, match=r"topology.edges\[1\] names node 20000"):
         netsim.load_scenario({**spec, "topology": {"kind": "static", "edges": [[0, 1], [2, n]]}})

@@ -280,3 +280,21 @@ def test_observer_periods_and_durations_are_bounded(field: str, value: float, ru
     with pytest.raises(ConfigError, match=rule) as info:
         netsim.load_scenario("paper-4node", overrides=overrides)
     assert field in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "value, rule",
+    [
+        ({"sync.window": 10**30}, r"sync.window must be <= 1e\+08 sessions"),
+        ({"sync.window_s": 1e300}, r"sync.window_s must be <= 1e\+09 s or inf"),
+        ({"sync.window_s": 0.5}, r"sync.window_s = 0.5 s keeps only one session"),
+    ],
+)
+def test_the_pairwise_window_is_bounded(value: dict, rule: str) -> None:
+    with pytest.raises(ConfigError, match=rule):
+        netsim.load_scenario("des-rwp50", overrides=value)
+
+
+def test_a_short_window_s_is_fine_for_the_single_session_estimator() -> None:
+    scenario = netsim.load_scenario("des-rwp50", overrides={"sync.window_s": 0.5, "sync.window": 1})
+    assert scenario.section("sync")["window_s"] == 0.5

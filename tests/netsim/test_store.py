@@ -217,12 +217,15 @@ def test_a_second_writer_is_refused_at_once(tmp_path) -> None:
             slow_cmd(tmp_path, out, runs=60), cwd=tmp_path, capture_output=True, text=True
         )
         assert second.returncode == 2, second.stderr
-        assert time.monotonic() - t0 < 30
+        assert (
+            time.monotonic() - t0 < 30
+        )  # refused at start-up (imports take seconds), not after the first run ends
         lines = second.stderr.strip().splitlines()
         assert len(lines) == 1 and f"is being written by pid {first.pid} on " in lines[0], second.stderr
         # while the first runs, readers see it as running
         status = store.Folder.open(out).status()
-        assert status.startswith("running (pid") or status == "complete"
+        if first.poll() is None and status != "complete":
+            assert status.startswith(f"running (pid {first.pid} on ")
     finally:
         assert first.wait(timeout=300) == 0, first.stderr.read()
     folder = store.Folder.open(out)

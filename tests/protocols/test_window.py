@@ -76,9 +76,9 @@ def test_skew_variance_falls_as_one_over_span_squared_and_stays_unbiased() -> No
 def test_min_delay_beats_least_squares_on_exponential_delays_and_is_unbiased() -> None:
     """R = 2000 windows of 64 rounds (16 sessions 1 s apart), exponential delays θ = 1 ms both ways.
 
-    The offset τ_u − τ_v at the window's centroid: ``ls`` has variance θ²/(2·64) (SD 62 µs);
-    ``min_delay`` (the 16 rounds of least RTT) ≈ θ²·0.13/64 in theory (SD 45 µs → seen
-    ≈ 32 µs … its Var is ~3.7× smaller). Each variance's relative SE is ~3 %, so
+    The offset τ_u − τ_v at the window's centroid: ``ls`` has variance θ²/128 (SD 88 µs;
+    seen 89 µs); ``min_delay`` (the 16 rounds of least RTT) is ≈ 3.7× smaller in variance
+    (seen SD ≈ 46 µs). Each variance's relative SE is ~3 %, so
     "at least 2× smaller" is > 10 SE from the theory. Minimum delays symmetric: both
     offsets unbiased within 4 SE; so is the skew.
     """
