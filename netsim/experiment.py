@@ -62,7 +62,7 @@ TARGET_TASK_S = 0.25  # work per task: well above Dask's ~1 ms per-task overhead
 MAX_POINTS = 10_000  # grid points per experiment
 MAX_BATCHES = 100_000  # batches per grid point (directory entries, task objects)
 _KNOBS = (
-    "lower run.batch_runs, estimator.iterations or network.nodes, "
+    "lower run.batch_runs, estimator.iterations, run.duration_s or network.nodes, raise record.sample_s, "
     "or keep fewer tables (record.messages = false, record.measurements = false, …)"
 )
 

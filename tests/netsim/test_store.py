@@ -146,6 +146,12 @@ DAMAGE = {
     ),
     "truncated": (_truncate, "estimates.parquet truncated"),
     "bit flip": (_bitflip, r"estimates.parquet damaged \(SHA-256 mismatch\)"),
+    "malformed meta": (
+        lambda out, _: (out / BATCH / "meta.json").write_text(
+            '{"experiment": "x", "runs": 5, "files": {"a": 1}}'
+        ),
+        r"meta.json damaged",
+    ),
     "deleted meta": (lambda out, _: (out / BATCH / "meta.json").unlink(), "meta.json missing"),
     "deleted batch": (lambda out, _: shutil.rmtree(out / BATCH), "missing"),
     "foreign file": (
