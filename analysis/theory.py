@@ -49,7 +49,7 @@ from mobility.markov import (
     stationary_distribution,
 )
 from netsim.topology import canonical_edges
-from netsim.validate import ConfigError, check_int
+from netsim.validate import ConfigError, check_int, real_array
 from protocols.relative import WEIGHTS
 
 __all__ = [
@@ -261,17 +261,6 @@ class JumpLinearSystem:
         return _transient(self, iterations, initial_mean, initial_correlation, initial_distribution)
 
 
-def _numbers(name: str, value: Any) -> np.ndarray:
-    """``value`` as a float array of real, finite numbers (no strings, no bools)."""
-    arr = np.asarray(value)
-    if arr.dtype.kind not in "iuf":
-        raise ConfigError(f"{name} must be numbers, got {value!r:.60}")
-    arr = arr.astype(float)
-    if not np.isfinite(arr).all():
-        raise ConfigError(f"{name} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
-    return arr
-
-
 def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
     """A number, a sequence with one value per union edge, or a mapping {(u, v): value}."""
     m = len(edges)
@@ -282,12 +271,12 @@ def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
             u, v = sorted(key)
             if (u, v) not in index:
                 raise ConfigError(f"{name}[{key}] is not an edge of the union graph")
-            x = _numbers(f"{name}[{key}]", x)
+            x = real_array(f"{name}[{key}]", x, finite=True)
             if x.ndim:
                 raise ConfigError(f"{name}[{key}] must be a number, got shape {x.shape}")
             out[index[(u, v)]] = x
         return out
-    arr = _numbers(name, value)
+    arr = real_array(name, value, finite=True)
     if arr.ndim == 0:
         return np.full(m, float(arr))
     if arr.shape != (m,):
@@ -297,7 +286,7 @@ def _per_edge(name: str, value: Any, edges: np.ndarray) -> np.ndarray:
 
 def _covariance(noise_var: Any, edges: np.ndarray) -> np.ndarray:
     m = len(edges)
-    arr = None if isinstance(noise_var, Mapping) else _numbers("noise_var", noise_var)
+    arr = None if isinstance(noise_var, Mapping) else real_array("noise_var", noise_var, finite=True)
     if arr is not None and arr.ndim == 2:
         if arr.shape != (m, m):
             raise ConfigError(f"noise_var as a covariance must be ({m}, {m}), got {arr.shape}")

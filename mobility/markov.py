@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 
 from netsim import rng
 from netsim.topology import canonical_edges
-from netsim.validate import ConfigError, check_int, check_positive, show
+from netsim.validate import ConfigError, check_int, check_positive, real_array, show
 
 __all__ = [
     "MarkovTopology",
@@ -40,18 +40,10 @@ class TheoremWarning(UserWarning):
     """The paper's convergence theorem does not apply to this chain or graph set."""
 
 
-def _numbers(value: Any) -> np.ndarray:
-    """``value`` as a float array; strings and booleans are refused, not converted."""
-    arr = np.array(value)
-    if arr.dtype.kind not in "iuf":
-        raise TypeError("not numbers")
-    return arr.astype(float)
-
-
 def check_transition(transition: Any, name: str = "transition") -> np.ndarray:
     """A square, non-negative, finite matrix whose rows sum to 1 (within 1e-9)."""
     try:
-        P = _numbers(transition)
+        P = real_array(name, transition)
     except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be a square matrix of numbers") from None
     if P.ndim != 2 or P.shape[0] != P.shape[1] or P.shape[0] == 0:
@@ -126,7 +118,7 @@ class MarkovTopology:
             # one finite, non-negative probability per graph, summing to 1
             bad = ConfigError(f"initial must be a probability vector of length {N}, got {show(initial)}")
             try:
-                self.initial = _numbers(initial)
+                self.initial = real_array("initial", initial)
             except (TypeError, ValueError, OverflowError):
                 raise bad from None
             x = self.initial

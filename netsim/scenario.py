@@ -47,7 +47,6 @@ Values are nested at most 32 levels deep.
 from __future__ import annotations
 
 import copy
-import difflib
 import inspect
 import math
 import tomllib
@@ -89,6 +88,7 @@ from netsim.validate import (
     check_positive,
     check_probability,
     show,
+    suggest,
 )
 
 __all__ = ["Scenario", "as_scenario", "load_scenario", "builtin_scenarios", "set_field", "parse_value"]
@@ -168,11 +168,6 @@ def _too_deep(value: Any, depth: int) -> list[Any] | None:
     return None
 
 
-def _suggest(word: Any, known: Any) -> str:
-    close = difflib.get_close_matches(str(word)[:200], [str(k) for k in known], n=1)
-    return f"; did you mean {close[0]!r}?" if close else f"; known: {sorted(map(str, known))}"
-
-
 def _table(path: str, value: Any) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
         raise ConfigError(f"{path} must be a table, got {type(value).__name__}")
@@ -183,7 +178,7 @@ def _keys(path: str, body: Mapping[str, Any], allowed: Any) -> None:
     for key in body:
         if key not in allowed:
             where = f"{path}.{_clip(key)}" if path else _clip(key)
-            raise ConfigError(f"unknown key {where}{_suggest(key, allowed)}")
+            raise ConfigError(f"unknown key {where}{suggest(key, allowed)}")
 
 
 def _merge(spec: Mapping[str, Any]) -> dict[str, Any]:
@@ -294,7 +289,7 @@ def _construct(field: str, cls: type, params: Mapping[str, Any], label: str) -> 
     names = [p for p in sig.parameters if p != "self"]
     for key in params:
         if key not in names:
-            raise ConfigError(f"unknown key {field}.{key}{_suggest(key, names)}")
+            raise ConfigError(f"unknown key {field}.{key}{suggest(key, names)}")
     for name, p in sig.parameters.items():
         if p.default is inspect.Parameter.empty and name not in params:
             raise ConfigError(f"{field}.{name} is required{label}")
@@ -864,7 +859,7 @@ def load_scenario(
                     )
                 spec = _read_toml(path, str(path))
             else:
-                raise ConfigError(f"unknown scenario {show(str(source))}{_suggest(source, names)}")
+                raise ConfigError(f"unknown scenario {show(str(source))}{suggest(source, names)}")
     else:
         raise ConfigError(f"scenario must be a name, a .toml path or a dict, got {type(source).__name__}")
     for key, value in (overrides or {}).items():

@@ -34,7 +34,9 @@ __all__ = [
     "check_period",
     "check_positive",
     "check_probability",
+    "real_array",
     "show",
+    "suggest",
 ]
 
 # 1e9 s ≈ 31.7 years: float64 still resolves 2⁻²³ s ≈ 0.12 µs there, finer than the
@@ -170,3 +172,31 @@ def check_count(name: str, count: float, what: str, knob: str) -> None:
         raise ConfigError(
             f"{name}: {count:.3g} {what} exceed the budget of {MAX_EVENTS:.0e} per replica; {knob}"
         )
+
+
+def suggest(word: Any, known: Any) -> str:
+    """ "; did you mean 'x'?" for the closest known name, else the list of known names."""
+    import difflib
+
+    names = [str(k) for k in known]
+    close = difflib.get_close_matches(str(word)[:200], names, n=1)
+    return f"; did you mean {close[0]!r}?" if close else f"; known: {sorted(names)}"
+
+
+def real_array(name: str, value: Any, *, finite: bool = False) -> Any:
+    """``value`` as a float ndarray of real numbers (strings, bools and objects refused, not converted).
+
+    ``finite``: NaN and ±inf refused too.
+    """
+    import numpy as np
+
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError, OverflowError):
+        raise ConfigError(f"{name} must be numbers, got {show(value)}") from None
+    if arr.dtype.kind not in "iuf":
+        raise ConfigError(f"{name} must be numbers, got {show(value)}")
+    arr = arr.astype(float)
+    if finite and not np.isfinite(arr).all():
+        raise ConfigError(f"{name} must be finite, got {arr[~np.isfinite(arr)].flat[0]}")
+    return arr

@@ -13,7 +13,6 @@ the scenario's ``estimator`` and ``sync`` tables are its parameters.
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
 import math
@@ -23,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from netsim.node import Application, NodeInfo
-from netsim.validate import ConfigError
+from netsim.validate import ConfigError, suggest
 from protocols.free import Free
 from protocols.relative import WEIGHTS, Weights
 from protocols.sync import RelativeSync
@@ -59,22 +58,25 @@ class RelativeProtocol(RelativeSync):
 def relative(
     info: NodeInfo,
     *,
-    iterations: int | None = None,
-    iteration_s: float = 1.0,
-    rounds: int = 4,
-    min_rounds: int = 2,
-    spacing_s: float = 0.01,
-    start_s: float = 0.05,
-    window: int = 64,
-    window_s: float | None = None,
-    fit: str = "min_delay",
-    weights: str | Weights = "unit",
-    offset_model: str = "paper",
-    k0: int = 0,
-    initial_log_skew: float = 0.0,
-    initial_offset: float = 0.0,
+    iterations: int | None,
+    iteration_s: float,
+    rounds: int,
+    min_rounds: int,
+    spacing_s: float,
+    start_s: float,
+    window: int,
+    window_s: float | None,
+    fit: str,
+    weights: str | Weights,
+    offset_model: str,
+    k0: int,
+    initial_log_skew: float,
+    initial_offset: float,
 ) -> RelativeProtocol:
     """The paper's relative-measurement estimator (configured by the estimator and sync tables).
+
+    Every parameter comes from ``Scenario.protocol_params`` (the defaults live in the scenario's
+    DEFAULTS only).
 
     Records ``log_skew`` and ``offset`` at every local iteration k ≤ ``iterations``
     (all if None) and each pairwise measurement; a reference holds x_r = (log α_r, β_r
@@ -160,11 +162,6 @@ def factory_label(name: Any) -> str:
     return f"{getattr(name, '__module__', '?')}:{getattr(name, '__qualname__', type(name).__name__)}"
 
 
-def _suggest(word: str, known: Any) -> str:
-    close = difflib.get_close_matches(word, list(known), n=1)
-    return f"; did you mean {close[0]!r}?" if close else f"; known: {sorted(known)}"
-
-
 def resolve(name: Any) -> Factory:
     """The factory ``protocol.name`` names; a ``ConfigError`` naming ``protocol.name`` otherwise."""
     if not isinstance(name, str):
@@ -176,7 +173,7 @@ def resolve(name: Any) -> Factory:
     if ":" not in name:
         if name not in _REGISTRY:
             raise ConfigError(
-                f"protocol.name: unknown protocol {name!r}{_suggest(name, _REGISTRY)} "
+                f"protocol.name: unknown protocol {name!r}{suggest(name, _REGISTRY)} "
                 "(or give 'package.module:attr')"
             )
         return _REGISTRY[name]
@@ -192,7 +189,7 @@ def resolve(name: Any) -> Factory:
         if not hasattr(target, part):
             public = [a for a in dir(target) if not a.startswith("_")]
             raise ConfigError(
-                f"protocol.name = {name!r}: {module_name!r} has no attribute {attr!r}{_suggest(part, public)}"
+                f"protocol.name = {name!r}: {module_name!r} has no attribute {attr!r}{suggest(part, public)}"
             )
         target = getattr(target, part)
     if not callable(target):
@@ -230,7 +227,7 @@ def check_params(name: Any, params: dict[str, Any]) -> Factory:
         names = [p.name for p in rest if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
     for key in params:
         if names is not None and key not in names:
-            hint = _suggest(key, names) if names else f"; {label} takes no parameters"
+            hint = suggest(key, names) if names else f"; {label} takes no parameters"
             raise ConfigError(f"unknown key protocol.{key}{hint}")
     for p in rest:
         if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
