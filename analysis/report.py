@@ -149,8 +149,8 @@ def _point_report(
                     f"{q}: RMSE over {count} nodes: median {r['median']:.4g}, max {r['max']:.4g}"
                     for q, r in spread.iterrows()
                 )
-            first_run = int(pd.read_parquet(estimates[0], columns=["run"])["run"].min())
-            first = pd.read_parquet(estimates[0], filters=[("run", "==", first_run)])
+            first = _first_run(estimates[0])
+            first_run = int(first["run"].iloc[0]) if len(first) else 0
             for q in QUANTITIES:
                 name = fig_dir / f"fig5-{tag}-{q}.png"
                 plots.plot_estimates(first, nodes, quantity=q, path=name)
@@ -174,8 +174,7 @@ def _point_report(
     order = int(scenario.section("report")["entropy_max_order"])
     topology = folder.files("topology", point, partial=partial)
     if order and rec["topology"] and topology:
-        runs = pd.read_parquet(topology[0], columns=["run"])["run"]
-        topo = pd.read_parquet(topology[0], filters=[("run", "==", int(runs.min()))])
+        topo = _first_run(topology[0])
         seq = topo.sort_values("t")["graph_id"].to_numpy()
         H = markov.conditional_entropies(seq, max_order=order)
         shape = markov.markov_order(seq, max_order=max(order - 2, 0))
@@ -190,6 +189,12 @@ def _point_report(
             f"Ĥ_0…Ĥ_{order} = {np.round(H, 3).tolist()} bits flatten at {found}. {shape.note}."
         )
         doc.figure(name, "Fig. 7: conditional entropies Ĥ_i of the graph sequence")
+
+
+def _first_run(path: Path) -> pd.DataFrame:
+    """The rows of the first run in a batch file (the batch's lowest run id)."""
+    runs = pd.read_parquet(path, columns=["run"])["run"]
+    return pd.read_parquet(path, filters=[("run", "==", int(runs.min()))]) if len(runs) else runs.to_frame()
 
 
 def _snapshots(doc: _Doc, scenario: Any, fig_dir: Path, tag: str) -> None:
