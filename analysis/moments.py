@@ -1,24 +1,34 @@
 """Exact, mergeable error moments: the ``moments`` table (``record.estimates = "moments"``).
 
-One row summarizes a *part* — a set of runs (a batch) — of one (quantity, node, k):
-``n`` runs, ``t_sum`` = Σt, ``estimate_sum`` = Σx̂, ``estimate_m2`` = Σ(x̂ − mean x̂)²,
+One row summarizes a *part* — the runs in [run, run + span) — of one (quantity, node, k):
+``n`` samples, ``t_sum`` = Σt, ``estimate_sum`` = Σx̂, ``estimate_m2`` = Σ(x̂ − mean x̂)²,
 ``error_sum`` = Σe, and the central sums ``error_m2``, ``error_m3``, ``error_m4`` =
 Σ(e − ē)^p over the part's runs (e = x̂ − x). Central sums rather than raw power sums
-keep the merge numerically stable (no cancellation when |ē| ≫ sd); parts merge exactly
-(Chan et al., Pébay 2008): with δ_i = ē_i − ē,
+keep the merge numerically stable (no cancellation when |ē| ≫ sd). Two disjoint parts
+a, b combine exactly (Chan et al.; Pébay 2008), with δ = ē_b − ē_a and n = n_a + n_b:
 
-    M2 = Σ M2_i + n_i δ_i²,  M3 = Σ M3_i + 3 δ_i M2_i + n_i δ_i³,
-    M4 = Σ M4_i + 4 δ_i M3_i + 6 δ_i² M2_i + n_i δ_i⁴.
+    M2 = M2_a + M2_b + δ² n_a n_b / n
+    M3 = M3_a + M3_b + δ³ n_a n_b (n_a − n_b) / n² + 3δ (n_a M2_b − n_b M2_a) / n
+    M4 = M4_a + M4_b + δ⁴ n_a n_b (n_a² − n_a n_b + n_b²) / n³
+         + 6δ² (n_a² M2_b + n_b² M2_a) / n² + 4δ (n_a M3_b − n_b M3_a) / n
 
-A single row is the part {e} with n = 1 and zero central sums, so ``from_rows`` is
-``merge`` of singletons (a two-pass computation). ``error_stats`` gives the columns of
-``analysis.stats.error_stats`` (mean, var, MSE and their standard errors, from the
-first four moments); quantiles need full rows and are NaN here, as are per-run
-statistics (time-to-accuracy per run, global and local skew), which need every run.
+**Bit for bit, whatever the task size.** Floating-point merges are not associative, so
+the order is fixed by the runs, not by how they were cut into tasks: a leaf is one run
+(des) or one replica batch of ``batch_runs`` runs (fast), and parts combine along the
+binary tree of aligned spans ([0, 2s) = [0, s) ⊕ [s, 2s)). A task sums its runs into the
+tree's whole nodes it covers (``recording.MomentsFold``: one node when the task is aligned
+and a power of two of leaves), and ``merge`` combines the stored nodes along the same tree,
+so the result is the same double for any layout of the same runs.
+
+``error_stats`` gives the columns of ``analysis.stats.error_stats`` (mean, var, MSE and
+their standard errors, from the first four moments); quantiles need full rows and are
+NaN here, as are per-run statistics (time-to-accuracy per run, global and local skew),
+which need every run.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -26,35 +36,54 @@ import pandas as pd
 
 from netsim.validate import ConfigError
 
-__all__ = ["KEYS", "SUMS", "COLUMNS", "from_rows", "from_replicas", "merge", "error_stats"]
+__all__ = ["KEYS", "SUMS", "COLUMNS", "from_rows", "from_replicas", "combine", "merge", "error_stats"]
 
 KEYS = ["quantity", "node", "k"]
 SUMS = ["n", "t_sum", "estimate_sum", "estimate_m2", "error_sum", "error_m2", "error_m3", "error_m4"]
-COLUMNS = ["run", *KEYS, *SUMS]  # ``run``: the first run of the part (fixes the merge order)
+COLUMNS = ["run", "span", *KEYS, *SUMS]  # the part sums the runs in [run, run + span)
+
+Sums = dict[str, np.ndarray]  # SUMS → one value per cell of an index (n = 0: no sample)
 
 
-def from_rows(rows: pd.DataFrame) -> pd.DataFrame:
-    """One part per (quantity, node, k) of an ``estimates`` frame (all its runs)."""
+def from_rows(rows: pd.DataFrame, *, run: int | None = None, span: int | None = None) -> pd.DataFrame:
+    """One part per (quantity, node, k) of an ``estimates`` frame (two-pass sums of its rows).
+
+    The part's runs are [run, run + span): by default those from its first to its last run.
+    """
     rows = rows[rows["error"].notna()]  # no estimate (a node down, none yet): not a sample, as in stats
     if rows.empty:
         return pd.DataFrame({c: pd.Series(dtype=_dtype(c)) for c in COLUMNS})
-    single = pd.DataFrame(
+    r = rows["run"].to_numpy(np.int64)
+    first = int(r.min()) if run is None else run
+    p = pd.DataFrame(
         {
-            "run": rows["run"].to_numpy(np.int64),
             "quantity": rows["quantity"].astype(str).to_numpy(),
             "node": rows["node"].to_numpy(np.int64),
             "k": rows["k"].to_numpy(np.int64),
-            "n": np.ones(len(rows), np.int64),
-            "t_sum": rows["t"].to_numpy(float),
-            "estimate_sum": rows["estimate"].to_numpy(float),
-            "estimate_m2": 0.0,
-            "error_sum": rows["error"].to_numpy(float),
-            "error_m2": 0.0,
-            "error_m3": 0.0,
-            "error_m4": 0.0,
+            "t": rows["t"].to_numpy(float),
+            "estimate": rows["estimate"].to_numpy(float),
+            "error": rows["error"].to_numpy(float),
         }
     )
-    return merge(single)
+    p = p.iloc[np.lexsort((r, p["k"], p["node"], p["quantity"]))]  # a cell's rows in run order
+    g = p.groupby(KEYS, sort=True)
+    n = g["error"].transform("size").to_numpy(float)
+    out = g.agg(
+        n=("error", "size"), t_sum=("t", "sum"), estimate_sum=("estimate", "sum"), error_sum=("error", "sum")
+    )
+    d_est = p["estimate"].to_numpy() - g["estimate"].transform("sum").to_numpy() / n
+    d = p["error"].to_numpy() - g["error"].transform("sum").to_numpy() / n
+    d2 = d * d
+    central = (
+        pd.DataFrame({"estimate_m2": d_est * d_est, "error_m2": d2, "error_m3": d2 * d, "error_m4": d2 * d2})
+        .groupby([p[k].to_numpy() for k in KEYS], sort=True)
+        .sum()
+    )
+    out = out.join(central.set_axis(out.index)).reset_index()
+    out["n"] = out["n"].astype(np.int64)
+    out.insert(0, "span", int(r.max()) - first + 1 if span is None else span)
+    out.insert(0, "run", first)
+    return out[COLUMNS]
 
 
 def from_replicas(
@@ -63,7 +92,7 @@ def from_replicas(
     """Columns of one part per node from (R runs × len(nodes)) arrays at one (quantity, k).
 
     NaN errors (no estimate: a node down) are not samples, as in ``stats.error_stats``;
-    a node with none at this k gets no row.
+    a node with none at this k gets no row. The part's runs are [run, run + R).
     """
     seen = ~np.isnan(error)
     R = seen.sum(axis=0)
@@ -75,6 +104,7 @@ def from_replicas(
     d2 = d * d
     return {
         "run": run,
+        "span": len(seen),
         "quantity": quantity,
         "node": nodes[has],
         "k": k,
@@ -90,35 +120,147 @@ def from_replicas(
 
 
 def _dtype(column: str) -> str:
-    return "int64" if column in ("run", "node", "k", "n") else "object" if column == "quantity" else "float64"
+    return (
+        "int64"
+        if column in ("run", "span", "node", "k", "n")
+        else "object"
+        if column == "quantity"
+        else "float64"
+    )
+
+
+def _combine(a: Sums, b: Sums) -> Sums:
+    """a ⊕ b cell by cell (Pébay's pairwise update); a cell without samples on one side is the other's."""
+    na, nb = a["n"].astype(float), b["n"].astype(float)
+    n = na + nb
+    out = {"n": a["n"] + b["n"], "t_sum": a["t_sum"] + b["t_sum"]}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for name in ("estimate", "error"):
+            s_a, s_b = a[f"{name}_sum"], b[f"{name}_sum"]
+            delta = s_b / nb - s_a / na
+            m2_a, m2_b = a[f"{name}_m2"], b[f"{name}_m2"]
+            out[f"{name}_sum"] = s_a + s_b
+            out[f"{name}_m2"] = m2_a + m2_b + delta**2 * na * nb / n
+        m2_a, m2_b, m3_a, m3_b = a["error_m2"], b["error_m2"], a["error_m3"], b["error_m3"]
+        out["error_m3"] = (
+            m3_a + m3_b + delta**3 * na * nb * (na - nb) / n**2 + 3 * delta * (na * m2_b - nb * m2_a) / n
+        )
+        out["error_m4"] = (
+            a["error_m4"]
+            + b["error_m4"]
+            + delta**4 * na * nb * (na * na - na * nb + nb * nb) / n**3
+            + 6 * delta**2 * (na * na * m2_b + nb * nb * m2_a) / n**2
+            + 4 * delta * (na * m3_b - nb * m3_a) / n
+        )
+    only_a, only_b = nb == 0, na == 0
+    return {c: np.where(only_a, a[c], np.where(only_b, b[c], v)) for c, v in out.items()}
+
+
+def _checked(parts: pd.DataFrame) -> pd.DataFrame:
+    missing = set(COLUMNS) - {"span"} - set(parts.columns)
+    if missing:
+        raise ConfigError(f"moments: missing columns {sorted(missing)}")
+    p = parts.copy()
+    if "span" not in p.columns:  # written before spans: each part is its own leaf, merged in run order
+        p["span"] = 1
+    p["quantity"] = p["quantity"].astype(str)
+    return p[COLUMNS]
+
+
+def _frame(index: pd.MultiIndex, sums: Sums, run: int, span: int) -> pd.DataFrame:
+    """The cells of ``index`` with a sample, as parts of the runs [run, run + span)."""
+    has = sums["n"] > 0
+    out = index[has].to_frame(index=False)
+    for c in SUMS:
+        out[c] = sums[c][has]
+    out.insert(0, "span", span)
+    out.insert(0, "run", run)
+    return out[COLUMNS].astype(
+        {"run": np.int64, "span": np.int64, "node": np.int64, "k": np.int64, "n": np.int64}
+    )
+
+
+class _Nodes:
+    """The parts of one frame as tree nodes: dense sums per (run, span) over one index of cells."""
+
+    def __init__(self, parts: pd.DataFrame) -> None:
+        keys = pd.MultiIndex.from_frame(parts[KEYS])
+        self.index = keys.unique().sort_values()
+        codes = self.index.get_indexer(keys)
+        order = np.lexsort((codes, parts["span"].to_numpy(), parts["run"].to_numpy()))
+        self.parts, self.codes = parts.iloc[order].reset_index(drop=True), codes[order]
+        run, span = self.parts["run"].to_numpy(np.int64), self.parts["span"].to_numpy(np.int64)
+        first = np.flatnonzero(np.r_[True, (run[1:] != run[:-1]) | (span[1:] != span[:-1])])
+        self.bounds = np.r_[first, len(run)]
+        self.run, self.span = run[first], span[first]
+        for i in range(len(first)):
+            c = self.codes[self.bounds[i] : self.bounds[i + 1]]
+            if len(np.unique(c)) != len(c):
+                raise ConfigError(
+                    f"moments: two parts of one cell for runs [{self.run[i]}, {self.run[i] + self.span[i]})"
+                )
+        stop = self.run + self.span
+        overlap = np.flatnonzero(self.run[1:] < stop[:-1])
+        if len(overlap):
+            i = int(overlap[0])
+            raise ConfigError(
+                f"moments: parts of runs [{self.run[i]}, {stop[i]}) and [{self.run[i + 1]}, {stop[i + 1]}) "
+                "overlap (a batch counted twice?)"
+            )
+
+    def sums(self, i: int) -> Sums:
+        """Node i's sums over the whole index (n = 0 where it has no sample)."""
+        lo, hi = self.bounds[i], self.bounds[i + 1]
+        rows, codes = self.parts.iloc[lo:hi], self.codes[lo:hi]
+        out = {}
+        for c in SUMS:
+            v = np.zeros(len(self.index), np.int64 if c == "n" else float)
+            v[codes] = rows[c].to_numpy()
+            out[c] = v
+        return out
+
+    def fold(self, i: int, j: int, lo: int, hi: int) -> Sums:
+        """Nodes i … j − 1, whose runs lie in [lo, hi), combined along the tree of aligned spans."""
+        if j - i == 1:
+            return self.sums(i)
+        mid = (lo + hi) // 2
+        m = i + int(np.searchsorted(self.run[i:j], mid))
+        if m == i or m == j:  # all on one side: that side's subtree
+            return self.fold(i, j, lo, mid) if m == j else self.fold(i, j, mid, hi)
+        return _combine(self.fold(i, m, lo, mid), self.fold(m, j, mid, hi))
 
 
 def merge(parts: pd.DataFrame) -> pd.DataFrame:
-    """Merge parts of the same (quantity, node, k) into one row each (exact; order fixed by run)."""
-    missing = set(COLUMNS) - set(parts.columns)
-    if missing:
-        raise ConfigError(f"moments: missing columns {sorted(missing)}")
-    if parts.empty:
-        return parts[COLUMNS].reset_index(drop=True)
-    p = parts[COLUMNS].copy()
-    p["quantity"] = p["quantity"].astype(str)
-    p = p.sort_values([*KEYS, "run"], kind="stable", ignore_index=True)
-    g = p.groupby(KEYS, sort=True)
-    n_i = p["n"].to_numpy(float)
-    n = g["n"].transform("sum").to_numpy(float)
-    out = g.agg(run=("run", "min"), n=("n", "sum"), t_sum=("t_sum", "sum"))
-    for name, orders in (("estimate", 2), ("error", 4)):
-        total = g[f"{name}_sum"].transform("sum").to_numpy(float)
-        delta = p[f"{name}_sum"].to_numpy(float) / n_i - total / n
-        m2_i = p[f"{name}_m2"].to_numpy(float)
-        terms = {f"{name}_sum": p[f"{name}_sum"].to_numpy(float), f"{name}_m2": m2_i + n_i * delta**2}
-        if orders == 4:
-            m3_i, m4_i = p["error_m3"].to_numpy(float), p["error_m4"].to_numpy(float)
-            terms["error_m3"] = m3_i + 3 * delta * m2_i + n_i * delta**3
-            terms["error_m4"] = m4_i + 4 * delta * m3_i + 6 * delta**2 * m2_i + n_i * delta**4
-        summed = pd.DataFrame(terms).groupby([p[k] for k in KEYS], sort=True).sum()
-        out = out.join(summed)
-    return out.reset_index()[COLUMNS]
+    """Combine parts of disjoint runs into one part per (quantity, node, k), along the tree of
+    aligned spans: the same double whatever task layout produced the parts (module docstring)."""
+    p = _checked(parts)
+    if p.empty:
+        return p.reset_index(drop=True)
+    nodes = _Nodes(p)
+    unit = math.gcd(*(int(s) for s in np.unique(nodes.span)))  # a leaf's span (the tree's unit)
+    first, stop = int(nodes.run[0]), int((nodes.run + nodes.span).max())
+    hi = unit
+    while hi < stop:
+        hi *= 2
+    sums = nodes.fold(0, len(nodes.run), 0, hi)
+    return _frame(nodes.index, sums, first, stop - first)
+
+
+def combine(a: pd.DataFrame, b: pd.DataFrame, *, run: int, span: int) -> pd.DataFrame:
+    """a ⊕ b, the parts of two disjoint run sets (a's runs first), as parts of [run, run + span)."""
+    a, b = _checked(a), _checked(b)
+    index = pd.MultiIndex.from_frame(pd.concat([a[KEYS], b[KEYS]], ignore_index=True)).unique().sort_values()
+
+    def dense(p: pd.DataFrame) -> Sums:
+        codes = index.get_indexer(pd.MultiIndex.from_frame(p[KEYS]))
+        out = {}
+        for c in SUMS:
+            v = np.zeros(len(index), np.int64 if c == "n" else float)
+            v[codes] = p[c].to_numpy()
+            out[c] = v
+        return out
+
+    return _frame(index, _combine(dense(a), dense(b)), run, span)
 
 
 def error_stats(

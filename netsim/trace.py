@@ -15,7 +15,7 @@ Tables and columns (units in seconds):
 * ``measurements``: run, t, u, v, quantity, zeta, truth, rounds.
 * ``estimates``: run, node, quantity, k, t, estimate, truth, error.
 * ``topology``: run, t, graph_id, n_edges.
-* ``moments``: run, quantity, node, k, n, t_sum, estimate_sum, estimate_m2, error_sum,
+* ``moments``: run, span, quantity, node, k, n, t_sum, estimate_sum, estimate_m2, error_sum,
   error_m2, error_m3, error_m4 — exact partial sums over a part of the runs
   (``record.estimates = "moments"``; merged by ``analysis.moments``).
 * ``faults``: run, fault, t_start, t_end, kind, node, params — one row per scheduled
@@ -85,11 +85,12 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
         Column("n_edges", "int64", "number of undirected edges"),
     ),
     "moments": (
-        Column("run", "int64", "first run of the part (the runs it sums)"),
+        Column("run", "int64", "first run of the part: it sums the runs in [run, run + span)"),
+        Column("span", "int64", "runs of the part's node in the merge tree (analysis.moments)"),
         Column("quantity", "category", "log_skew | offset | time | a protocol's quantity"),
         Column("node", "int64", "node id"),
         Column("k", "int64", "local iteration (or observer sample) index"),
-        Column("n", "int64", "runs in the part"),
+        Column("n", "int64", "samples in the part (runs with an estimate)"),
         Column("t_sum", "float64", "Σ t over the part (s)"),
         Column("estimate_sum", "float64", "Σ x̂_u(k)"),
         Column("estimate_m2", "float64", "Σ (x̂_u(k) − mean)²"),

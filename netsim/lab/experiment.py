@@ -49,7 +49,7 @@ import numpy as np
 import pandas as pd
 
 from netsim import rng, store
-from netsim.lab import cost
+from netsim.lab import cost, recording
 from netsim.lab.engines import TABLES, Results, run_batch
 from netsim.lab.ignored import warn_ignored
 from netsim.lab.scenario import Scenario, load_scenario, set_field
@@ -406,6 +406,9 @@ class Experiment:
                     f"but only {fit} fit in {cost.format_bytes(budget)} of memory; use fewer runs or {_KNOBS}"
                 )
             wanted = min(wanted, fit)
+        if any(recording.plan(p).mode == "moments" for p in self.points):
+            aligned = unit << ((wanted // unit).bit_length() - 1)  # one merge-tree node per task
+            wanted = aligned if aligned >= fewest else wanted
         return wanted
 
     # -- identity, for resuming --------------------------------------------------

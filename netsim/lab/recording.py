@@ -2,7 +2,8 @@
 
 * ``record.estimates``: true (every row), false (none) or ``"moments"`` — no rows, but
   per (quantity, node, k) the exact, mergeable sums of ``analysis.moments`` in the
-  ``moments`` table, accumulated online across runs (one part per task; readers merge).
+  ``moments`` table, accumulated online across runs (a task writes the merge tree's nodes it
+  covers; readers merge them along the same tree, so the sums do not depend on task size).
 * ``record.every_k`` = m ≥ 1: keep iteration (or observer sample) k only if k % m == 0,
   plus each (run, node, quantity)'s last row.
 * ``record.nodes``: the node ids kept (default all).
@@ -128,29 +129,47 @@ class RowFilter:
 
 
 class MomentsFold:
-    """Parts of ``analysis.moments`` merged online: memory ≈ 3 × one part set, whatever the runs."""
+    """A task's ``analysis.moments`` parts, combined online along the tree of aligned spans.
 
-    def __init__(self) -> None:
-        self._merged: pd.DataFrame | None = None
-        self._pending: list[pd.DataFrame] = []
-        self._rows = 0
+    Leaves arrive in run order (``add``: one run for des, one replica batch for fast); two
+    sibling nodes [r, r + s) and [r + s, r + 2s), r a multiple of 2s, combine at once, so at
+    most one node per level is held (memory ≈ log₂(leaves) part sets) and ``into`` writes the
+    tree's whole nodes the task covers — one when it is aligned and a power of two of leaves.
+    """
 
-    def add(self, parts: pd.DataFrame) -> None:
-        if parts.empty:
+    def __init__(self, leaf_runs: int) -> None:
+        self.leaf_runs = leaf_runs  # a leaf's span: 1 (des) or batch_runs (fast; the last may hold fewer)
+        self._stack: list[tuple[int, int, pd.DataFrame]] = []  # (run, span, parts), spans decreasing
+        self._leaf: tuple[int, int, list[pd.DataFrame]] | None = None
+
+    def add(self, parts: pd.DataFrame, run: int) -> None:
+        """Parts of the leaf starting at ``run`` (several calls may add cells to the same leaf)."""
+        if self._leaf is not None and self._leaf[0] == run:
+            self._leaf[2].append(parts)
             return
-        self._pending.append(parts)
-        self._rows += len(parts)
-        if self._rows > 2 * max(0 if self._merged is None else len(self._merged), 50_000):
-            self._compact()
+        if run % self.leaf_runs:
+            raise ConfigError(f"moments: a leaf starts at a multiple of {self.leaf_runs} runs, got {run}")
+        self._close()
+        self._leaf = (run, self.leaf_runs, [parts])
 
-    def _compact(self) -> None:
-        frames = ([] if self._merged is None else [self._merged]) + self._pending
-        if frames:
-            self._merged = moments.merge(pd.concat(frames, ignore_index=True))
-        self._pending, self._rows = [], 0
+    def _close(self) -> None:
+        if self._leaf is None:
+            return
+        run, span, frames = self._leaf
+        self._leaf = None
+        node = moments.merge(pd.concat(frames, ignore_index=True).assign(run=run, span=span))
+        stack = self._stack
+        stack.append((run, span, node.assign(run=run, span=span)))
+        while len(stack) >= 2:
+            (r1, s1, a), (r2, s2, b) = stack[-2], stack[-1]
+            if s1 != s2 or r1 + s1 != r2 or r1 % (2 * s1):
+                break
+            del stack[-2:]
+            stack.append((r1, 2 * s1, moments.combine(a, b, run=r1, span=2 * s1)))
 
     def into(self, table: Table) -> None:
-        """Append the merged parts to the trace's ``moments`` table."""
-        self._compact()
-        if self._merged is not None and len(self._merged):
-            table.extend({c.name: self._merged[c.name].to_numpy() for c in SCHEMAS["moments"]})
+        """Append the task's tree nodes to the trace's ``moments`` table."""
+        self._close()
+        for _, _, parts in self._stack:
+            if len(parts):
+                table.extend({c.name: parts[c.name].to_numpy() for c in SCHEMAS["moments"]})

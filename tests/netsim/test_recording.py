@@ -58,7 +58,11 @@ def test_fast_moments_equal_full_rows_across_batches() -> None:
     full = run(sc, runs=30, seed=3, batch_runs=7)  # 5 batches, the last of 2 runs
     summed = run(summed_sc, runs=30, seed=3, batch_runs=7)
     assert summed.estimates.empty
-    assert len(summed.moments) == 2 * 4 * 201  # merged: one row per (quantity, node, k)
+    # leaves of 7 runs; the tree's whole nodes: [0, 28) and [28, 35), one row per cell each
+    assert summed.moments.groupby(["run", "span"]).size().to_dict() == {
+        (0, 28): 2 * 4 * 201,
+        (28, 7): 2 * 4 * 201,
+    }
     same_stats(stats.error_stats(full.estimates), stats.error_stats(summed.moments))
 
 
@@ -232,3 +236,64 @@ def test_a_moments_report_with_faults_says_recovery_needs_rows(tmp_path) -> None
     out = Experiment(spec, runs=3).run(tmp_path / "m", quiet=True)
     text = write_report(out).path.read_text()
     assert "1 faults scheduled; their recovery times need full rows" in text
+
+
+def _merged(out) -> pd.DataFrame:
+    return moments.merge(read_table(out, "moments"))
+
+
+@pytest.mark.parametrize(
+    "spec, runs, batch_runs, layouts",
+    [
+        ({**DES, "record": {"estimates": "moments"}}, 13, 1, (1, 3, 4, 13)),
+        (
+            {"_builtin": "paper-4node", "estimator.iterations": 20, "record.estimates": "moments"},
+            11,
+            2,
+            (2, 4, 6, 12),
+        ),
+    ],
+    ids=["des", "fast"],
+)
+def test_merged_moments_are_the_same_doubles_for_any_task_size(
+    tmp_path, spec, runs, batch_runs, layouts
+) -> None:
+    """The tree of aligned spans fixes the merge order by run, not by task: bit-for-bit equal sums,
+    though the stored parts differ (a sequential merge of the tasks' sums differs in the last bits)."""
+    if "_builtin" in spec:
+        spec = load_scenario(spec.pop("_builtin"), overrides=spec)
+    merged, stored = [], []
+    for task_runs in layouts:
+        exp = Experiment(spec, runs=runs, seed=7, batch_runs=batch_runs, task_runs=task_runs)
+        out = exp.run(tmp_path / f"t{task_runs}", quiet=True)
+        merged.append(_merged(out))
+        stored.append(len(read_table(out, "moments")))
+    alone = run(exp.points[0], runs=runs, seed=exp.point_seed(0), batch_runs=batch_runs).moments
+    merged.append(moments.merge(alone))
+    assert len(set(stored)) > 1  # the layouts did store different parts
+    for m in merged[1:]:
+        pd.testing.assert_frame_equal(m, merged[0], check_exact=True)
+
+
+def test_merge_refuses_overlapping_parts_and_reads_parts_without_spans() -> None:
+    rows = pd.DataFrame(
+        {
+            "run": [0, 1, 2],
+            "node": 0,
+            "quantity": "x",
+            "k": 0,
+            "t": 1.0,
+            "estimate": [1.0, 2.0, 4.0],
+            "truth": 0.0,
+        }
+    ).assign(error=lambda d: d["estimate"])
+    a, b = moments.from_rows(rows.iloc[:2]), moments.from_rows(rows.iloc[1:])
+    with pytest.raises(ConfigError, match=r"runs \[0, 2\) and \[1, 3\) overlap"):
+        moments.merge(pd.concat([a, b]))
+    twice = moments.from_rows(rows)
+    with pytest.raises(ConfigError, match="two parts of one cell"):
+        moments.merge(pd.concat([twice, twice]))
+    legacy = pd.concat([moments.from_rows(rows.iloc[i : i + 1]) for i in range(3)]).drop(columns="span")
+    got = moments.merge(legacy)
+    assert got["n"].iloc[0] == 3 and got["error_sum"].iloc[0] == 7.0
+    assert got["error_m2"].iloc[0] == pytest.approx(((rows["error"] - 7 / 3) ** 2).sum(), rel=1e-15)

@@ -263,7 +263,7 @@ def run_des(scenario: Scenario, *, start: int, stop: int, seed: Any) -> Results:
     from netsim.lab.engines import TABLES, Results
 
     trace, plan = recording.trace_for(scenario, fast=False)
-    fold = recording.MomentsFold()
+    fold = recording.MomentsFold(1)
     until = horizon_s(scenario)
     for run in range(start, stop):
         rows = trace["estimates"]
@@ -274,7 +274,7 @@ def run_des(scenario: Scenario, *, start: int, stop: int, seed: Any) -> Results:
             trace["estimates"].flush()
             trace.tables["estimates"] = rows
         if plan.mode == "moments":  # one run's rows at a time, folded into exact sums
-            fold.add(moments.from_rows(rows.to_frame()))
+            fold.add(moments.from_rows(rows.to_frame()), run)
             trace.tables["estimates"] = Table("estimates", SCHEMAS["estimates"])
     fold.into(trace["moments"])
     frames = {name: trace.to_frame(name) for name in TABLES}

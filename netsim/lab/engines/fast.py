@@ -75,7 +75,10 @@ def _batch(
             if rec.mode == "moments":
                 shape = (R, len(rec.nodes))
                 est, err = shown[rows].reshape(shape), (shown - truth[q])[rows].reshape(shape)
-                fold.add(pd.DataFrame(moments.from_replicas(int(runs[0]), q, k, k * T, rec.nodes, est, err)))
+                fold.add(
+                    pd.DataFrame(moments.from_replicas(int(runs[0]), q, k, k * T, rec.nodes, est, err)),
+                    int(runs[0]),
+                )
                 continue
             table.extend(
                 {
@@ -123,7 +126,7 @@ def run_fast(scenario: Scenario, *, start: int, stop: int, seed: Any, batch_runs
     from netsim.lab.engines import TABLES, Results
 
     trace, rec = recording.trace_for(scenario, fast=True)
-    fold = recording.MomentsFold()
+    fold = recording.MomentsFold(batch_runs)
     rule = WeightRule(scenario.section("estimator")["weights"])  # its callable's cache spans the batches
     for lo in range(start, stop, batch_runs):
         batch = np.arange(lo, min(lo + batch_runs, stop))
