@@ -83,7 +83,7 @@ def _moments_study(out: str, queue: mp.Queue) -> None:
         },
     )
     start = time.perf_counter()
-    exp = Experiment(spec, runs=MOMENT_RUNS, seed=0, batch_runs=1000, task_runs=10_000)
+    exp = Experiment(spec, runs=MOMENT_RUNS, seed=0, batch_runs=1000, task_runs=8_000)
     exp.run(Path(out) / "m", quiet=True)
     table = stats.error_stats(Path(out) / "m" / "point-000")
     wall = time.perf_counter() - start

@@ -49,7 +49,7 @@ import numpy as np
 import pandas as pd
 
 from netsim import rng, store
-from netsim.lab import cost, recording
+from netsim.lab import cost, recording, topologies
 from netsim.lab.engines import TABLES, Results, run_batch
 from netsim.lab.ignored import warn_ignored
 from netsim.lab.scenario import Scenario, load_scenario, set_field
@@ -446,6 +446,9 @@ class Experiment:
         }
         if self.paired:  # absent without a paired axis: older identities stay as they were
             ident["paired"] = self.paired
+        files = self._input_files()
+        if files:  # a trace topology's content, not only its path: an edited file is another experiment
+            ident["files"] = files
         try:
             text = json.dumps(ident)
         except TypeError:
@@ -454,6 +457,16 @@ class Experiment:
                 "use 'unit' or 'inverse_variance' (or netsim.run for custom rules)"
             ) from None
         return json.loads(text)
+
+    def _input_files(self) -> dict[str, str]:
+        """SHA-256 of every file the points read (trace topologies), by the path as given."""
+        files = {}
+        for point in self.points:
+            top = point.section("topology")
+            if top["kind"] == "trace" and top["path"] not in files:
+                target, _ = topologies.trace_file(top)
+                files[top["path"]] = store.file_digest(target)["sha256"]
+        return files
 
     @property
     def experiment_id(self) -> str:

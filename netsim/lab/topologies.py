@@ -208,10 +208,8 @@ def positions(top: Mapping[str, Any], n: int, *, replicas: int, seed: Any) -> An
 _TRACES: dict[tuple[Any, ...], Any] = {}  # (path, format, mtime, size) → the WaypointTrace read
 
 
-def load_trace(top: Mapping[str, Any]) -> Any:
-    """The ``WaypointTrace`` of a trace table's file (read once per file version); errors name the path."""
-    from mobility import read_bonnmotion, read_ns2
-
+def trace_file(top: Mapping[str, Any]) -> tuple[Path, str]:
+    """The file a trace topology reads (BonnMotion: ``path`` or ``path.movements[.gz]``) and its format."""
     path = top["path"]
     if not isinstance(path, str) or not path:
         raise ConfigError(f"topology.path must be the path of a trace file, got {show(path)}")
@@ -224,6 +222,15 @@ def load_trace(top: Mapping[str, Any]) -> Any:
         target = next(
             (c for c in (Path(f"{path}.movements"), Path(f"{path}.movements.gz")) if c.is_file()), target
         )
+    return target, fmt
+
+
+def load_trace(top: Mapping[str, Any]) -> Any:
+    """The ``WaypointTrace`` of a trace table's file (read once per file version); errors name the path."""
+    from mobility import read_bonnmotion, read_ns2
+
+    path = top["path"]
+    target, fmt = trace_file(top)
     try:
         stat = target.stat()
     except OSError as exc:

@@ -215,3 +215,19 @@ def test_cli_refuses_a_missing_trace_in_one_line(tmp_path: Path, capsys) -> None
     assert main(["run", str(toml), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err == "clocknet: error: topology.path: cannot read gone.tcl (No such file or directory)\n"
+
+
+def test_an_edited_trace_file_is_another_experiment(tmp_path: Path) -> None:
+    """The identity holds the trace's SHA-256, not only its path: a resume after an edit is refused."""
+    from netsim.lab.experiment import Experiment
+
+    path = write_trace(tmp_path, "bonnmotion")
+    scenario = netsim.load_scenario(
+        spec({"kind": "trace", "path": path, "range_m": 90.0}, nodes=6, iterations=5)
+    )
+    out = Experiment(scenario, runs=2, seed=0).run(tmp_path / "r", quiet=True)
+    Experiment(scenario, runs=2, seed=0).run(out, quiet=True)  # unchanged: resumes (nothing to do)
+    movements = Path(f"{path}.movements")
+    movements.write_text(movements.read_text() + "\n")  # any edit: the content's digest changes
+    with pytest.raises(ConfigError, match=r"holds a different experiment \(differs in files"):
+        Experiment(scenario, runs=2, seed=0).run(out, quiet=True)
