@@ -95,6 +95,9 @@ class Channel:
             raise ConfigError("a Channel belongs to one World; create a new Channel per World")
         self._env, self._topology, self._receivers = env, topology, receivers
         self._record, self._run = messages.append, run
+        self._rows, self._rows_limit, self._spill = messages.sink()
+        # a delivery's callbacks: one shared 1-tuple per receiver (SimPy only iterates them)
+        self._callbacks = [(receive,) for receive in receivers]
 
     def link(self, src: int, dst: int) -> Iterator[float]:
         """Directed link src → dst: per message, its delay (s), or ``LOST``."""
@@ -164,24 +167,28 @@ class Channel:
             return
         env = self._env
         assert env is not None, "Channel.send before bind"
-        now = env.now
-        src, kind = message.src, message.kind
-        record, run = self._record, self._run
+        now = env._now
         targets = self._targets(message, now)
         if targets is None:
             return
+        src, kind, run = message.src, message.kind, self._run
         out = self._out.get(src) or self._out.setdefault(src, {})
-        receivers = self._receivers
+        callbacks, rows = self._callbacks, self._rows
+        queue, eid = env._queue, env._eid
         for dst in targets:
-            link = out.get(dst)
-            if link is None:
-                link = self.link(src, dst)
-            delay = next(link)
+            delay = next(out.get(dst) or self.link(src, dst))
             if delay == -1.0:  # LOST
-                record(run, now, math.nan, src, dst, kind, True, "loss")
+                rows += (run, now, math.nan, src, dst, kind, True, "loss")
             else:
-                record(run, now, now + delay, src, dst, kind, False, "")
-                _Delivery(env, delay, message, receivers[dst])
+                # the row ``Table.append`` would write, then ``env.schedule(delivery, NORMAL, delay)``
+                # inlined: the same queue entry, with a slot object instead of a simpy.Event
+                t = now + delay
+                rows += (run, now, t, src, dst, kind, False, "")
+                delivery = _Delivery()
+                delivery.callbacks, delivery._value = callbacks[dst], message
+                heappush(queue, (t, NORMAL, next(eid), delivery))
+        if len(rows) >= self._rows_limit:
+            self._spill()
 
     def _send_with_faults(self, message: Message) -> None:
         """``send`` with windows and down nodes: the same link draws, then the faults' verdicts."""
@@ -217,19 +224,16 @@ class Channel:
                 record(run, now, math.nan, src, dst, kind, True, cause)
             else:
                 record(run, now, now + delay, src, dst, kind, False, "")
-                _Delivery(env, delay, message, self._receivers[dst])
+                delivery = _Delivery()
+                delivery.callbacks, delivery._value = self._callbacks[dst], message
+                env.schedule(delivery, NORMAL, delay)  # type: ignore[arg-type]
 
 
-class _Delivery(simpy.Event):
-    """One message arriving at one receiver: an already-triggered event whose only
-    callback is the receiver's handler (inlined ``Timeout``, without its checks)."""
+class _Delivery:
+    """One message arriving at one receiver, as a SimPy queue entry: what ``Environment.step``
+    reads of a triggered event (``callbacks``, ``_ok``, ``_value``) and nothing else — no
+    ``simpy.Event`` (its instance dict and ``__init__`` cost more than the delivery's handler).
+    ``callbacks`` is the receiver's shared ``(handler,)``; ``_value`` the message."""
 
-    def __init__(
-        self, env: simpy.Environment, delay: float, message: Message, receive: Callable[[simpy.Event], None]
-    ) -> None:
-        self.env = env
-        self.callbacks = [receive]
-        self._value = message
-        self._ok = True
-        # ``env.schedule(self, NORMAL, delay)`` inlined (same queue entry, one call less)
-        heappush(env._queue, (env._now + delay, NORMAL, next(env._eid), self))
+    __slots__ = ("callbacks", "_value")
+    _ok = True

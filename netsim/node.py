@@ -178,15 +178,14 @@ class Node:
         return app
 
     def _deliver(self, event: simpy.Event) -> None:
-        if not self.up:  # in flight when the node crashed (a planned crash loses it at send time)
-            self.dropped_down += 1
-            return
         message: Message = event._value
         app = self._handlers.get(message.kind)
-        if app is None:
+        if app is not None and self.up:
+            app.on_message(message, self._read(self._env._now))
+        elif not self.up:  # in flight when the node crashed (a planned crash loses it at send time)
+            self.dropped_down += 1
+        else:
             self.unhandled += 1
-            return
-        app.on_message(message, self._read(self._env.now))
 
     # -- the clock ------------------------------------------------------------
     def timestamp(self) -> float:

@@ -152,6 +152,15 @@ class Table:
 
         return append
 
+    def sink(self) -> tuple[list[Any], int, Callable[[], None]]:
+        """For a hot loop: ``(buffer, limit, spill)``. Extend ``buffer`` with whole rows (values
+        in column order, the same rows ``append`` takes), then call ``spill()`` once
+        ``len(buffer) >= limit``. A disabled table gives a scratch buffer that ``spill`` empties."""
+        if not self.enabled:
+            scratch: list[Any] = []
+            return scratch, 0, scratch.clear
+        return self._flat, len(self.columns) * _CHUNK_ROWS, self._flush
+
     def extend(self, columns: Mapping[str, Any]) -> None:
         """Append many rows at once: one equal-length array (or scalar) per column."""
         self._flush()
