@@ -5,17 +5,31 @@ the boundary; the actual mean degree is printed), each broadcasting a
 beacon every second of its own clock, exponential delays (mean 1 ms, min 0.1 ms),
 10 % Bernoulli loss, message trace on. The baseline, measured in the same run, is
 SimPy's raw rate of ``yield env.timeout(...)`` resumes in 100 looping processes.
+
+Side by side: wsnsimpy (a SimPy-based WSN simulator, PyPI ``wsnsimpy`` 1.0.1) on the
+same workload as closely as it allows — the same 100 points and range, one broadcast
+per second per node (random phase), 10 % of receptions dropped, each delivery counted
+and its timestamps kept as our beacon keeps them; its delay is its own (distance / 10⁶ s).
+It is installed by this benchmark only, into a temporary directory (``pip install
+--target``), never as a dependency; if that fails, one line says so and the rest runs.
 Last line: ``ratio: <delivered msgs/s ÷ raw timeout resumes/s>`` (target ≥ 0.5).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import subprocess
+import sys
+import tempfile
 import time
+from typing import Any
 
 import simpy
 
-from netsim.lab.demo import build_demo
+from netsim.lab.demo import build_demo, random_geometric_points
+
+WSNSIMPY = "wsnsimpy==1.0.1"
 
 
 def raw_timeout_rate(n_events: int) -> float:
@@ -45,6 +59,75 @@ def kernel_rate(duration_s: float, mean_degree: float) -> tuple[float, int, floa
     return delivered / elapsed, delivered, degree
 
 
+def install_wsnsimpy(target: str) -> Any:
+    """``wsnsimpy.wsnsimpy`` installed into ``target`` (pure Python, no dependencies but SimPy)."""
+    cmd = [sys.executable, "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
+    done = subprocess.run(
+        [*cmd, "--target", target, "--no-deps", WSNSIMPY], capture_output=True, text=True, timeout=300
+    )
+    if done.returncode != 0:
+        lines = (done.stderr or done.stdout).strip().splitlines() or [f"pip exited {done.returncode}"]
+        raise RuntimeError(lines[-1])
+    sys.path.insert(0, target)
+    return importlib.import_module("wsnsimpy.wsnsimpy")
+
+
+def wsnsimpy_rate(
+    wsp: Any, duration_s: float, mean_degree: float, loss_p: float = 0.1
+) -> tuple[float, int, float]:
+    """wsnsimpy's delivered messages per wall second, how many, and its graph's mean degree."""
+    points, radius = random_geometric_points(100, mean_degree, seed=1)
+
+    class BeaconNode(wsp.Node):  # type: ignore[misc,name-defined]
+        tx_range = radius
+
+        def init(self) -> None:
+            self.received, self.heard = 0, {}
+            self.phase = self.sim.random.random()
+
+        def run(self) -> Any:
+            yield self.timeout(self.phase)
+            while True:
+                self.send(wsp.BROADCAST_ADDR, self.now)
+                yield self.timeout(1.0)
+
+        def on_receive(self, sender: int, stamp: float) -> None:
+            if self.sim.random.random() >= loss_p:
+                self.received += 1
+                self.heard[sender] = (stamp, self.now)
+
+    sim = wsp.Simulator(until=duration_s, timescale=0, seed=1)  # timescale 0: as fast as possible
+    for x, y in points.tolist():
+        sim.add_node(BeaconNode, (x, y))
+    degree = sum(len(node.neighbors) for node in sim.nodes) / len(sim.nodes)
+    start = time.perf_counter()
+    sim.run()
+    elapsed = time.perf_counter() - start
+    delivered = sum(node.received for node in sim.nodes)
+    return delivered / elapsed, delivered, degree
+
+
+def wsnsimpy_lines(duration_s: float, kernel: float) -> list[str]:
+    """wsnsimpy's figures beside the kernel's, or the one line saying why there are none."""
+    with tempfile.TemporaryDirectory(prefix="bench-wsnsimpy-") as target:
+        try:
+            wsp = install_wsnsimpy(target)
+        except Exception as exc:  # noqa: BLE001 — any failure: skip with a note
+            why = f"{type(exc).__name__}: {exc}"
+            return [f"wsnsimpy: skipped, could not install or import {WSNSIMPY} ({why})"]
+        try:
+            rate, delivered, degree = wsnsimpy_rate(wsp, duration_s, 8.0)
+        finally:
+            sys.path.remove(target)
+            for name in [m for m in sys.modules if m == "wsnsimpy" or m.startswith("wsnsimpy.")]:
+                del sys.modules[name]
+    return [
+        f"wsnsimpy {WSNSIMPY.split('==')[1]}: {rate:,.0f} delivered msgs/s "
+        f"({delivered} in {duration_s:g} simulated s, mean degree {degree:.2f})",
+        f"clocknet ÷ wsnsimpy: {kernel / rate:.2f}×",
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration-s", type=float, default=600.0)
@@ -59,6 +142,8 @@ def main() -> None:
     print(f"delivered messages: {delivered} in {args.duration_s:g} simulated s (mean degree {degree:.2f})")
     print(f"kernel: {best_kernel:,.0f} delivered msgs/s (best of {args.repeats})")
     print(f"kernel, mean degree {sparse_degree:.2f}: {sparse:,.0f} delivered msgs/s")
+    for line in wsnsimpy_lines(args.duration_s, best_kernel):
+        print(line)
     print(f"raw SimPy timeout resumes: {best_raw:,.0f} /s")
     print(f"ratio: {best_kernel / best_raw:.3f}")
 

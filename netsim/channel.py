@@ -33,7 +33,7 @@ from netsim import rng
 from netsim.delay import ConstantDelay, DelayModel
 from netsim.faults import Window
 from netsim.loss import LossModel, NoLoss
-from netsim.trace import Table
+from netsim.trace import CAUSE_CODE, Table
 from netsim.validate import ConfigError
 
 if TYPE_CHECKING:
@@ -45,6 +45,9 @@ BROADCAST = -1
 
 LOST = -1.0  # the delay a link stream yields for a lost message
 
+_NAN = math.nan
+_DELIVERED, _LOSS, _RANGE = CAUSE_CODE[""], CAUSE_CODE["loss"], CAUSE_CODE["range"]
+
 
 @dataclass(frozen=True, slots=True)
 class Message:
@@ -54,6 +57,22 @@ class Message:
     dst: int  # BROADCAST for a broadcast
     kind: str
     payload: Any = None
+
+
+_new = object.__new__
+_SET = tuple(getattr(Message, f).__set__ for f in ("src", "dst", "kind", "payload"))
+
+
+def new_message(src: int, dst: int, kind: str, payload: Any = None) -> Message:
+    """``Message(src, dst, kind, payload)``, the same object, built without the frozen
+    dataclass's ``__init__`` (its four ``object.__setattr__`` calls cost 40 % more)."""
+    message = _new(Message)
+    set_src, set_dst, set_kind, set_payload = _SET
+    set_src(message, src)
+    set_dst(message, dst)
+    set_kind(message, kind)
+    set_payload(message, payload)
+    return message
 
 
 class Channel:
@@ -94,8 +113,8 @@ class Channel:
         if self._env is not None:
             raise ConfigError("a Channel belongs to one World; create a new Channel per World")
         self._env, self._topology, self._receivers = env, topology, receivers
-        self._record, self._run = messages.append, run
-        self._rows, self._rows_limit, self._spill = messages.sink()
+        self._run = run
+        self._sends = messages.sends()  # the messages rows, grouped by send
         # a delivery's callbacks: one shared 1-tuple per receiver (SimPy only iterates them)
         self._callbacks = [(receive,) for receive in receivers]
 
@@ -157,7 +176,11 @@ class Channel:
             return neighbors
         if message.dst in neighbors:
             return (message.dst,)
-        self._record(self._run, now, math.nan, message.src, message.dst, message.kind, True, "range")
+        sends = self._sends
+        sends.heads += (self._run, now, message.src, message.kind, 1)
+        sends.rows += (message.dst, math.nan, _RANGE)
+        if len(sends.rows) >= sends.limit:
+            sends.pack()
         return None
 
     def send(self, message: Message) -> None:
@@ -168,38 +191,44 @@ class Channel:
         env = self._env
         assert env is not None, "Channel.send before bind"
         now = env._now
-        targets = self._targets(message, now)
-        if targets is None:
+        src = message.src
+        if message.dst == BROADCAST:
+            targets = self._topology.neighbors(src, now)
+        else:
+            targets = self._targets(message, now)
+        if not targets:
             return
-        src, kind, run = message.src, message.kind, self._run
         out = self._out.get(src) or self._out.setdefault(src, {})
-        callbacks, rows = self._callbacks, self._rows
+        callbacks, sends = self._callbacks, self._sends
+        rows = sends.rows
         queue, eid = env._queue, env._eid
+        sends.heads += (self._run, now, src, message.kind, len(targets))
         for dst in targets:
             delay = next(out.get(dst) or self.link(src, dst))
             if delay == -1.0:  # LOST
-                rows += (run, now, math.nan, src, dst, kind, True, "loss")
+                rows += (dst, _NAN, _LOSS)
             else:
-                # the row ``Table.append`` would write, then ``env.schedule(delivery, NORMAL, delay)``
-                # inlined: the same queue entry, with a slot object instead of a simpy.Event
+                # the row, then ``env.schedule(delivery, NORMAL, delay)`` inlined: the same
+                # queue entry, with a slot object instead of a simpy.Event
                 t = now + delay
-                rows += (run, now, t, src, dst, kind, False, "")
+                rows += (dst, t, _DELIVERED)
                 delivery = _Delivery()
                 delivery.callbacks, delivery._value = callbacks[dst], message
                 heappush(queue, (t, NORMAL, next(eid), delivery))
-        if len(rows) >= self._rows_limit:
-            self._spill()
+        if len(rows) >= sends.limit:
+            sends.pack()
 
     def _send_with_faults(self, message: Message) -> None:
         """``send`` with windows and down nodes: the same link draws, then the faults' verdicts."""
         env = self._env
         assert env is not None, "Channel.send before bind"
         now = env.now
-        src, kind = message.src, message.kind
-        record, run = self._record, self._run
+        src = message.src
         targets = self._targets(message, now)
-        if targets is None:
+        if not targets:
             return
+        sends = self._sends
+        sends.heads += (self._run, now, src, message.kind, len(targets))
         active = [w for w in self._windows if w.active(now)]
         for dst in targets:
             delay = next(self.link(src, dst))
@@ -221,12 +250,14 @@ class Channel:
             if self._is_down(dst, now, now + delay if not cause else now):
                 cause = "down"
             if cause:
-                record(run, now, math.nan, src, dst, kind, True, cause)
+                sends.rows += (dst, _NAN, CAUSE_CODE[cause])
             else:
-                record(run, now, now + delay, src, dst, kind, False, "")
+                sends.rows += (dst, now + delay, _DELIVERED)
                 delivery = _Delivery()
                 delivery.callbacks, delivery._value = self._callbacks[dst], message
                 env.schedule(delivery, NORMAL, delay)  # type: ignore[arg-type]
+        if len(sends.rows) >= sends.limit:
+            sends.pack()
 
 
 class _Delivery:

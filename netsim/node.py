@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import simpy
 
-from netsim.channel import BROADCAST, Message
+from netsim.channel import BROADCAST, Message, new_message
 from netsim.clock import Clock
 from netsim.validate import ConfigError, check_finite, check_nonnegative, check_positive
 
@@ -273,14 +273,14 @@ class Node:
 
     def send(self, dst: int, kind: str, payload: Any = None) -> Message:
         """Unicast ``payload`` to ``dst``; lost if ``dst`` is not a neighbour now (not sent if down)."""
-        message = Message(self.id, dst, kind, payload)
+        message = new_message(self.id, dst, kind, payload)
         if self.up:
             self._channel.send(message)
         return message
 
     def broadcast(self, kind: str, payload: Any = None) -> Message:
         """Send ``payload`` to every current neighbour (nothing is sent while the node is down)."""
-        message = Message(self.id, BROADCAST, kind, payload)
+        message = new_message(self.id, BROADCAST, kind, payload)
         if self.up:
             self._channel.send(message)
         return message

@@ -135,6 +135,7 @@ class Table:
         self.enabled = enabled
         self._chunks: list[dict[str, Any]] = []  # column name → ndarray or Categorical
         self._flat: list[Any] = []
+        self._sends: Sends | None = None
         self.append: Callable[..., None] = self._appender() if enabled else _noop
         if not enabled:
             self.extend = _noop  # type: ignore[method-assign,assignment]
@@ -152,14 +153,20 @@ class Table:
 
         return append
 
-    def sink(self) -> tuple[list[Any], int, Callable[[], None]]:
-        """For a hot loop: ``(buffer, limit, spill)``. Extend ``buffer`` with whole rows (values
-        in column order, the same rows ``append`` takes), then call ``spill()`` once
-        ``len(buffer) >= limit``. A disabled table gives a scratch buffer that ``spill`` empties."""
-        if not self.enabled:
-            scratch: list[Any] = []
-            return scratch, 0, scratch.clear
-        return self._flat, len(self.columns) * _CHUNK_ROWS, self._flush
+    def sends(self) -> Sends:
+        """The ``messages`` table's rows grouped by send (``Sends``), for the channel's hot loop.
+
+        From the first call on, every row of the table goes through it (``append`` included),
+        so rows stay in the order they are made; one ``Sends`` per table, whatever the writers.
+        """
+        if self._sends is None:
+            if tuple(self.columns) != SCHEMAS["messages"]:
+                raise ConfigError(f"{self.name}: sends() needs the messages schema")
+            self._flush()
+            self._sends = Sends(self)
+            if self.enabled:
+                self.append = self._sends.append_row
+        return self._sends
 
     def extend(self, columns: Mapping[str, Any]) -> None:
         """Append many rows at once: one equal-length array (or scalar) per column."""
@@ -174,6 +181,8 @@ class Table:
         self._chunks.append(chunk)
 
     def _flush(self) -> None:
+        if self._sends is not None:
+            self._sends.pack()
         flat = self._flat
         if flat:
             width = len(self.columns)
@@ -183,7 +192,10 @@ class Table:
             flat.clear()
 
     def __len__(self) -> int:
-        return sum(len(next(iter(ch.values()))) for ch in self._chunks) + len(self._flat) // len(self.columns)
+        pending = len(self._flat) // len(self.columns)
+        if self._sends is not None:
+            pending += len(self._sends.rows) // 3
+        return sum(len(next(iter(ch.values()))) for ch in self._chunks) + pending
 
     def to_frame(self) -> pd.DataFrame:
         """The table as a DataFrame with the schema's dtypes (empty if disabled)."""
@@ -198,6 +210,68 @@ class Table:
             else:
                 data[c.name] = np.concatenate(parts) if parts else np.array([], dtype=c.dtype)
         return pd.DataFrame(data)
+
+
+CAUSES = ("", "loss", "range", "down", "blackout", "burst")  # messages.cause, by its code in ``Sends``
+CAUSE_CODE = {cause: code for code, cause in enumerate(CAUSES)}
+
+
+class Sends:
+    """``messages`` rows as the channel makes them, columnar per send (design.md §7).
+
+    Per send, ``heads`` gets 5 values: run, t_send, src, kind, and its number of rows; per
+    row, ``rows`` gets 3: dst, t_recv (NaN if lost), the code of its cause in ``CAUSES``
+    (lost ⇔ cause ≠ ""). Every ``_CHUNK_ROWS`` rows (``len(rows) >= limit``: call
+    ``pack()``) and before the table is read they are expanded into one chunk of the table:
+    the same rows, values and dtypes as one ``append`` per row would make.
+    """
+
+    def __init__(self, table: Table) -> None:
+        self._table = table
+        self.heads: list[Any] = []
+        self.rows: list[Any] = []
+        # a disabled table's buffers are only emptied, now and then
+        self.limit = 3 * _CHUNK_ROWS if table.enabled else 3 * 1024
+
+    def append_row(
+        self, run: int, t_send: float, t_recv: float, src: int, dst: int, kind: str, lost: bool, cause: str
+    ) -> None:
+        """One row in ``Table.append``'s order (a send with one row)."""
+        code = CAUSE_CODE.get(cause)
+        if code is None or bool(lost) != (code != 0):
+            raise ConfigError(
+                f"messages: cause must be one of {CAUSES} and lost ⇔ cause ≠ '', got {lost}, {cause!r}"
+            )
+        self.heads += (run, t_send, src, kind, 1)
+        self.rows += (dst, t_recv, code)
+        if len(self.rows) >= self.limit:
+            self.pack()
+
+    def pack(self) -> None:
+        """Move the buffered rows into the table as one chunk (a disabled table drops them)."""
+        heads, rows = self.heads, self.rows
+        if not heads:
+            return
+        if self._table.enabled:
+            counts = np.asarray(heads[4::5], dtype=np.int64)
+            kinds = _typed(heads[3::5], "category")
+            codes = np.asarray(rows[2::3], dtype=np.int64)
+            self._table._chunks.append(
+                {
+                    "run": np.repeat(np.asarray(heads[0::5], dtype=np.int64), counts),
+                    "t_send": np.repeat(np.asarray(heads[1::5], dtype=np.float64), counts),
+                    "t_recv": np.asarray(rows[1::3], dtype=np.float64),
+                    "src": np.repeat(np.asarray(heads[2::5], dtype=np.int64), counts),
+                    "dst": np.asarray(rows[0::3], dtype=np.int64),
+                    "kind": pd.Categorical.from_codes(
+                        np.repeat(kinds.codes, counts), kinds.categories
+                    ).remove_unused_categories(),
+                    "lost": codes != 0,
+                    "cause": pd.Categorical.from_codes(codes, list(CAUSES)).remove_unused_categories(),
+                }
+            )
+        heads.clear()
+        rows.clear()
 
 
 def _typed(values: Any, dtype: str) -> Any:

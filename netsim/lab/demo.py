@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
@@ -24,17 +25,23 @@ from netsim.validate import check_int, check_positive, check_probability
 from netsim.world import World
 from protocols.beacon import Beacon
 
-__all__ = ["random_geometric_topology", "build_demo", "summarize_demo"]
+__all__ = ["random_geometric_points", "random_geometric_topology", "build_demo", "summarize_demo"]
 
 
-def random_geometric_topology(n_nodes: int, mean_degree: float, seed: int) -> StaticTopology:
-    """n uniform points in the unit square, linked within r = √(d / ((n−1)π))."""
+def random_geometric_points(n_nodes: int, mean_degree: float, seed: int) -> tuple[np.ndarray, float]:
+    """n uniform points in the unit square (an n × 2 array) and the range r = √(d / ((n−1)π))
+    that gives mean degree d away from the boundary."""
     n = check_int("nodes", n_nodes, minimum=2)
     d = check_positive("mean_degree", mean_degree)
     points = rng.generator(seed, "positions").random((n, 2))
-    radius = math.sqrt(d / ((n - 1) * math.pi))
+    return points, math.sqrt(d / ((n - 1) * math.pi))
+
+
+def random_geometric_topology(n_nodes: int, mean_degree: float, seed: int) -> StaticTopology:
+    """The ``random_geometric_points`` linked within their range (distance ≤ r)."""
+    points, radius = random_geometric_points(n_nodes, mean_degree, seed)
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
-    return StaticTopology(n, pairs)
+    return StaticTopology(len(points), pairs)
 
 
 def build_demo(
