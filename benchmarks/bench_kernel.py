@@ -4,7 +4,9 @@
 the boundary; the actual mean degree is printed), each broadcasting a
 beacon every second of its own clock, exponential delays (mean 1 ms, min 0.1 ms),
 10 % Bernoulli loss, message trace on. The baseline, measured in the same run, is
-SimPy's raw rate of ``yield env.timeout(...)`` resumes in 100 looping processes.
+SimPy's raw rate of ``yield env.timeout(...)`` resumes in 100 looping processes. Rates
+are per CPU second of this process (``time.process_time``), each the best of
+``--repeats`` interleaved measurements.
 
 Side by side: wsnsimpy (a SimPy-based WSN simulator, PyPI ``wsnsimpy`` 1.0.1) on the
 same workload as closely as it allows — the same 100 points and range, one broadcast
@@ -31,6 +33,10 @@ from netsim.lab.demo import build_demo, random_geometric_points
 
 WSNSIMPY = "wsnsimpy==1.0.1"
 
+# CPU seconds of this process: the machine's other load (a shared 2-core box) stretches wall
+# time by a factor that varies within one run, CPU time much less; on an idle machine they agree.
+_clock = time.process_time
+
 
 def raw_timeout_rate(n_events: int) -> float:
     """Resumes per second of bare ``env.timeout`` loops (100 processes)."""
@@ -43,18 +49,18 @@ def raw_timeout_rate(n_events: int) -> float:
 
     for i in range(100):
         env.process(loop(env, 1.0 + i * 1e-3))
-    start = time.perf_counter()
+    start = _clock()
     env.run()
-    return per_proc * 100 / (time.perf_counter() - start)
+    return per_proc * 100 / (_clock() - start)
 
 
 def kernel_rate(duration_s: float, mean_degree: float) -> tuple[float, int, float]:
     """Delivered messages per wall second, how many, and the graph's actual mean degree."""
     world = build_demo(100, seed=1, loss_p=0.1, mean_degree=mean_degree)
     degree = 2 * len(world.topology.edges(0.0)) / 100
-    start = time.perf_counter()
+    start = _clock()
     world.run(duration_s)
-    elapsed = time.perf_counter() - start
+    elapsed = _clock() - start
     delivered = int((~world.trace.to_frame("messages")["lost"]).sum())
     return delivered / elapsed, delivered, degree
 
@@ -100,9 +106,9 @@ def wsnsimpy_rate(
     for x, y in points.tolist():
         sim.add_node(BeaconNode, (x, y))
     degree = sum(len(node.neighbors) for node in sim.nodes) / len(sim.nodes)
-    start = time.perf_counter()
+    start = _clock()
     sim.run()
-    elapsed = time.perf_counter() - start
+    elapsed = _clock() - start
     delivered = sum(node.received for node in sim.nodes)
     return delivered / elapsed, delivered, degree
 

@@ -100,6 +100,7 @@ class Channel:
         self._planned: dict[int, list[tuple[float, float]]] = {}  # node → down windows [start, end)
         self._bursts: dict[tuple[int, int], np.random.Generator] = {}  # loss_burst draws per link
         self._faulty = False  # any fault: send takes the fault path
+        self._plans: dict[int, tuple[tuple[int, ...], Any]] = {}  # src → (its neighbours, _plan)
 
     def bind(
         self,
@@ -176,12 +177,21 @@ class Channel:
             return neighbors
         if message.dst in neighbors:
             return (message.dst,)
+        self._lost_range(message, now)
+        return None
+
+    def _lost_range(self, message: Message, now: float) -> None:
+        """The row of a unicast whose destination is out of range: lost, cause ``range``."""
         sends = self._sends
         sends.heads += (self._run, now, message.src, message.kind, 1)
-        sends.rows += (message.dst, math.nan, _RANGE)
+        sends.rows += (message.dst, _NAN, _RANGE)
         if len(sends.rows) >= sends.limit:
             sends.pack()
-        return None
+
+    def _plan(self, src: int, targets: tuple[int, ...]) -> tuple[tuple[int, Iterator[float], Any], ...]:
+        """Per target of ``src``: (dst, its link stream, its delivery callbacks)."""
+        callbacks = self._callbacks
+        return tuple((dst, self.link(src, dst), callbacks[dst]) for dst in targets)
 
     def send(self, message: Message) -> None:
         """Transmit ``message`` now: to ``message.dst``, or to every neighbour if broadcast."""
@@ -194,17 +204,26 @@ class Channel:
         src = message.src
         if message.dst == BROADCAST:
             targets = self._topology.neighbors(src, now)
-        else:
-            targets = self._targets(message, now)
-        if not targets:
-            return
-        out = self._out.get(src) or self._out.setdefault(src, {})
-        callbacks, sends = self._callbacks, self._sends
+            plan = self._plans.get(src)
+            if plan is None or plan[0] is not targets:  # a new neighbourhood (the topology's tuple)
+                plan = self._plans[src] = (targets, self._plan(src, targets))
+            links = plan[1]
+            if not targets:
+                return
+        else:  # a unicast: one target, no plan
+            dst = message.dst
+            if dst not in self._topology.neighbors(src, now):
+                self._lost_range(message, now)
+                return
+            out = self._out.get(src)
+            link = out.get(dst) if out is not None else None
+            targets = links = ((dst, link or self.link(src, dst), self._callbacks[dst]),)
+        sends = self._sends
         rows = sends.rows
         queue, eid = env._queue, env._eid
         sends.heads += (self._run, now, src, message.kind, len(targets))
-        for dst in targets:
-            delay = next(out.get(dst) or self.link(src, dst))
+        for dst, link, callbacks in links:
+            delay = next(link)
             if delay == -1.0:  # LOST
                 rows += (dst, _NAN, _LOSS)
             else:
@@ -213,7 +232,7 @@ class Channel:
                 t = now + delay
                 rows += (dst, t, _DELIVERED)
                 delivery = _Delivery()
-                delivery.callbacks, delivery._value = callbacks[dst], message
+                delivery.callbacks, delivery._value = callbacks, message
                 heappush(queue, (t, NORMAL, next(eid), delivery))
         if len(rows) >= sends.limit:
             sends.pack()

@@ -94,6 +94,12 @@ def _normals(gen: np.random.Generator, std: float) -> Iterator[float]:
         yield from (gen.standard_normal(_BLOCK) * std).tolist()
 
 
+def _normal_stream(gen: np.random.Generator, std: float) -> Iterator[float]:
+    """``_normals``' values, the same blocks drawn at the same moments, with ``next`` in C."""
+    blocks = ((gen.standard_normal(_BLOCK) * std).tolist() for _ in itertools.repeat(None))
+    return itertools.chain.from_iterable(blocks)
+
+
 class Clock:
     """A node's hardware clock.
 
@@ -143,14 +149,15 @@ class Clock:
             )
         self._reset_segments()
         self._jitter: Iterator[float] | None = (
-            _normals(rngmod.generator(seed, "jitter"), self.read_jitter_s)  # type: ignore[arg-type]
+            _normal_stream(rngmod.generator(seed, "jitter"), self.read_jitter_s)  # type: ignore[arg-type]
             if self.read_jitter_s > 0
             else None
         )
-        if drift is None and self._jitter is None and self.resolution_s == 0:
-            # the hot path of the DES: an ideal affine clock reads τ(t) = αt + β (until a fault)
+        if drift is None:
+            # the hot path of the DES: without drift τ(t) = αt + β (until a fault)
             alpha, beta = self._alpha0, self._beta0
-            self.read = self.local = lambda t: alpha * t + beta  # type: ignore[method-assign]
+            self.local = lambda t: alpha * t + beta  # type: ignore[method-assign]
+        self.read = self._reader()  # type: ignore[method-assign]
 
     def __repr__(self) -> str:
         extra = f", drift={self.drift}" if self.drift else ""
@@ -317,6 +324,18 @@ class Clock:
         """``tau`` rounded down to the clock's resolution."""
         res = self.resolution_s
         return math.floor(tau / res) * res if res > 0 else tau
+
+    def _reader(self) -> Callable[[float], float]:
+        """``read`` as one closure for this clock's law, jitter and resolution: the same
+        readings, in the same order of operations (a fault drops it: ``_add``)."""
+        local, jitter, res, floor = self.local, self._jitter, self.resolution_s, math.floor
+        if jitter is None:
+            if res > 0:
+                return lambda t: floor(local(t) / res) * res
+            return local
+        if res > 0:
+            return lambda t: floor((local(t) + next(jitter)) / res) * res
+        return lambda t: local(t) + next(jitter)
 
     def read(self, t: float) -> float:
         """The timestamp the node reads at global time ``t``: τ(t) + jitter, quantized."""
