@@ -33,7 +33,7 @@ from netsim import rng
 from netsim.delay import ConstantDelay, DelayModel
 from netsim.faults import Window
 from netsim.loss import LossModel, NoLoss
-from netsim.trace import CAUSE_CODE, Table
+from netsim.trace import LOST_AS, Table
 from netsim.validate import ConfigError
 
 if TYPE_CHECKING:
@@ -45,8 +45,7 @@ BROADCAST = -1
 
 LOST = -1.0  # the delay a link stream yields for a lost message
 
-_NAN = math.nan
-_DELIVERED, _LOSS, _RANGE = CAUSE_CODE[""], CAUSE_CODE["loss"], CAUSE_CODE["range"]
+assert LOST_AS["loss"] == LOST  # the link's verdict is the row's value as it is
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,15 +182,15 @@ class Channel:
     def _lost_range(self, message: Message, now: float) -> None:
         """The row of a unicast whose destination is out of range: lost, cause ``range``."""
         sends = self._sends
-        sends.heads += (self._run, now, message.src, message.kind, 1)
-        sends.rows += (message.dst, _NAN, _RANGE)
+        sends.heads += (self._run, now, message.src, message.kind, (message.dst,))
+        sends.rows.append(LOST_AS["range"])
         if len(sends.rows) >= sends.limit:
             sends.pack()
 
-    def _plan(self, src: int, targets: tuple[int, ...]) -> tuple[tuple[int, Iterator[float], Any], ...]:
-        """Per target of ``src``: (dst, its link stream, its delivery callbacks)."""
+    def _plan(self, src: int, targets: tuple[int, ...]) -> tuple[tuple[Iterator[float], Any], ...]:
+        """Per target of ``src``, in order: (its link stream, its delivery callbacks)."""
         callbacks = self._callbacks
-        return tuple((dst, self.link(src, dst), callbacks[dst]) for dst in targets)
+        return tuple((self.link(src, dst), callbacks[dst]) for dst in targets)
 
     def send(self, message: Message) -> None:
         """Transmit ``message`` now: to ``message.dst``, or to every neighbour if broadcast."""
@@ -217,23 +216,21 @@ class Channel:
                 return
             out = self._out.get(src)
             link = out.get(dst) if out is not None else None
-            targets = links = ((dst, link or self.link(src, dst), self._callbacks[dst]),)
+            targets = (dst,)
+            links = ((link or self.link(src, dst), self._callbacks[dst]),)
         sends = self._sends
         rows = sends.rows
-        queue, eid = env._queue, env._eid
-        sends.heads += (self._run, now, src, message.kind, len(targets))
-        for dst, link, callbacks in links:
+        record, queue, eid = rows.append, env._queue, env._eid
+        sends.heads += (self._run, now, src, message.kind, targets)
+        for link, callbacks in links:
             delay = next(link)
-            if delay == -1.0:  # LOST
-                rows += (dst, _NAN, _LOSS)
-            else:
-                # the row, then ``env.schedule(delivery, NORMAL, delay)`` inlined: the same
-                # queue entry, with a slot object instead of a simpy.Event
-                t = now + delay
-                rows += (dst, t, _DELIVERED)
+            record(delay)  # the row: its delay, or LOST (Sends)
+            if delay != -1.0:  # not LOST
+                # ``env.schedule(delivery, NORMAL, delay)`` inlined: the same queue entry,
+                # with a slot object instead of a simpy.Event
                 delivery = _Delivery()
                 delivery.callbacks, delivery._value = callbacks, message
-                heappush(queue, (t, NORMAL, next(eid), delivery))
+                heappush(queue, (now + delay, NORMAL, next(eid), delivery))
         if len(rows) >= sends.limit:
             sends.pack()
 
@@ -247,7 +244,7 @@ class Channel:
         if not targets:
             return
         sends = self._sends
-        sends.heads += (self._run, now, src, message.kind, len(targets))
+        sends.heads += (self._run, now, src, message.kind, targets)
         active = [w for w in self._windows if w.active(now)]
         for dst in targets:
             delay = next(self.link(src, dst))
@@ -269,9 +266,9 @@ class Channel:
             if self._is_down(dst, now, now + delay if not cause else now):
                 cause = "down"
             if cause:
-                sends.rows += (dst, _NAN, CAUSE_CODE[cause])
+                sends.rows.append(LOST_AS[cause])
             else:
-                sends.rows += (dst, now + delay, _DELIVERED)
+                sends.rows.append(delay)
                 delivery = _Delivery()
                 delivery.callbacks, delivery._value = self._callbacks[dst], message
                 env.schedule(delivery, NORMAL, delay)  # type: ignore[arg-type]

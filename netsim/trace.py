@@ -24,6 +24,7 @@ Tables and columns (units in seconds):
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -181,8 +182,11 @@ class Table:
         self._chunks.append(chunk)
 
     def _flush(self) -> None:
+        self._flush_flat()
         if self._sends is not None:
             self._sends.pack()
+
+    def _flush_flat(self) -> None:
         flat = self._flat
         if flat:
             width = len(self.columns)
@@ -194,7 +198,7 @@ class Table:
     def __len__(self) -> int:
         pending = len(self._flat) // len(self.columns)
         if self._sends is not None:
-            pending += len(self._sends.rows) // 3
+            pending += len(self._sends.rows)
         return sum(len(next(iter(ch.values()))) for ch in self._chunks) + pending
 
     def to_frame(self) -> pd.DataFrame:
@@ -214,59 +218,63 @@ class Table:
 
 CAUSES = ("", "loss", "range", "down", "blackout", "burst")  # messages.cause, by its code in ``Sends``
 CAUSE_CODE = {cause: code for code, cause in enumerate(CAUSES)}
+# a lost row's value in ``Sends.rows``: −code
+LOST_AS = {cause: -float(code) for code, cause in enumerate(CAUSES) if code}
 
 
 class Sends:
     """``messages`` rows as the channel makes them, columnar per send (design.md §7).
 
-    Per send, ``heads`` gets 5 values: run, t_send, src, kind, and its number of rows; per
-    row, ``rows`` gets 3: dst, t_recv (NaN if lost), the code of its cause in ``CAUSES``
-    (lost ⇔ cause ≠ ""). Every ``_CHUNK_ROWS`` rows (``len(rows) >= limit``: call
-    ``pack()``) and before the table is read they are expanded into one chunk of the table:
-    the same rows, values and dtypes as one ``append`` per row would make.
+    Per send, ``heads`` gets 5 values: run, t_send, src, kind and ``dsts``, the tuple of its
+    receivers (one row each, in order); per row, ``rows`` gets one float: the delay (s;
+    t_recv = t_send + delay) if delivered, else −code of its cause in ``CAUSES`` (−1.0
+    ``loss``, −2.0 ``range``, …; a delay is never negative). Every ``_CHUNK_ROWS`` rows
+    (``len(rows) >= limit``: call ``pack()``) and before the table is read they become one
+    chunk of the table: the rows, values and dtypes one ``append`` per row would make.
     """
 
     def __init__(self, table: Table) -> None:
         self._table = table
         self.heads: list[Any] = []
-        self.rows: list[Any] = []
+        self.rows: list[float] = []
         # a disabled table's buffers are only emptied, now and then
-        self.limit = 3 * _CHUNK_ROWS if table.enabled else 3 * 1024
+        self.limit = _CHUNK_ROWS if table.enabled else 1024
+        self._append_flat = table.append
 
     def append_row(
         self, run: int, t_send: float, t_recv: float, src: int, dst: int, kind: str, lost: bool, cause: str
     ) -> None:
-        """One row in ``Table.append``'s order (a send with one row)."""
-        code = CAUSE_CODE.get(cause)
-        if code is None or bool(lost) != (code != 0):
-            raise ConfigError(
-                f"messages: cause must be one of {CAUSES} and lost ⇔ cause ≠ '', got {lost}, {cause!r}"
-            )
-        self.heads += (run, t_send, src, kind, 1)
-        self.rows += (dst, t_recv, code)
-        if len(self.rows) >= self.limit:
+        """One row in ``Table.append``'s order (kept as it is, after the sends made so far)."""
+        if self.heads:
             self.pack()
+        self._append_flat(run, t_send, t_recv, src, dst, kind, lost, cause)
 
     def pack(self) -> None:
         """Move the buffered rows into the table as one chunk (a disabled table drops them)."""
         heads, rows = self.heads, self.rows
         if not heads:
             return
-        if self._table.enabled:
-            counts = np.asarray(heads[4::5], dtype=np.int64)
+        table = self._table
+        if table.enabled:
+            table._flush_flat()  # rows appended one by one before these sends
+            dsts = heads[4::5]
+            counts = np.fromiter(map(len, dsts), dtype=np.int64, count=len(dsts))
+            delay = np.asarray(rows, dtype=np.float64)
+            t_send = np.repeat(np.asarray(heads[1::5], dtype=np.float64), counts)
+            lost = delay < 0
+            codes = np.where(lost, -delay, 0.0).astype(np.int64)
             kinds = _typed(heads[3::5], "category")
-            codes = np.asarray(rows[2::3], dtype=np.int64)
-            self._table._chunks.append(
+            table._chunks.append(
                 {
                     "run": np.repeat(np.asarray(heads[0::5], dtype=np.int64), counts),
-                    "t_send": np.repeat(np.asarray(heads[1::5], dtype=np.float64), counts),
-                    "t_recv": np.asarray(rows[1::3], dtype=np.float64),
+                    "t_send": t_send,
+                    "t_recv": np.where(lost, np.nan, t_send + delay),
                     "src": np.repeat(np.asarray(heads[2::5], dtype=np.int64), counts),
-                    "dst": np.asarray(rows[0::3], dtype=np.int64),
+                    "dst": np.fromiter(itertools.chain.from_iterable(dsts), dtype=np.int64, count=len(rows)),
                     "kind": pd.Categorical.from_codes(
                         np.repeat(kinds.codes, counts), kinds.categories
                     ).remove_unused_categories(),
-                    "lost": codes != 0,
+                    "lost": lost,
                     "cause": pd.Categorical.from_codes(codes, list(CAUSES)).remove_unused_categories(),
                 }
             )
