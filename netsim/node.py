@@ -190,7 +190,7 @@ class Node:
     # -- the clock ------------------------------------------------------------
     def timestamp(self) -> float:
         """Read this node's clock now (resolution and jitter included), seconds."""
-        return self.clock.read(self._env.now)
+        return self.clock.read(self._env._now)
 
     def _schedule(self, timer: Timer, *, moved: bool = False) -> None:
         """Schedule ``timer``'s firing; ``moved``: only if the clock's new law moves it."""

@@ -25,7 +25,7 @@ Tables and columns (units in seconds):
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -271,15 +271,23 @@ class Sends:
                     "t_recv": np.where(lost, np.nan, t_send + delay),
                     "src": np.repeat(np.asarray(heads[2::5], dtype=np.int64), counts),
                     "dst": np.fromiter(itertools.chain.from_iterable(dsts), dtype=np.int64, count=len(rows)),
-                    "kind": pd.Categorical.from_codes(
-                        np.repeat(kinds.codes, counts), kinds.categories
-                    ).remove_unused_categories(),
+                    "kind": _present(np.repeat(kinds.codes, counts), list(kinds.categories)),
                     "lost": lost,
-                    "cause": pd.Categorical.from_codes(codes, list(CAUSES)).remove_unused_categories(),
+                    "cause": _present(codes, CAUSES),
                 }
             )
         heads.clear()
         rows.clear()
+
+
+def _present(codes: np.ndarray, labels: Sequence[str]) -> pd.Categorical:
+    """``codes`` into ``labels`` as a Categorical of the labels present only (as ``_typed``)."""
+    present = np.flatnonzero(np.bincount(codes, minlength=len(labels)))
+    if len(present) < len(labels):
+        remap = np.zeros(len(labels), dtype=np.int64)
+        remap[present] = np.arange(len(present))
+        codes = remap[codes]
+    return pd.Categorical.from_codes(codes, [labels[i] for i in present])
 
 
 def _typed(values: Any, dtype: str) -> Any:
