@@ -4,9 +4,12 @@ Reachability is decided from the topology at send time. Every directed link (u, 
 gets its own stream (``netsim.rng`` key ``("link", u, v)``), created when the link is
 first used, so a draw never depends on traffic elsewhere. The stream alternates a
 block of loss indicators and a block of delays; the n-th message on the link gets
-the n-th of each (its delay is drawn even when it is lost). A delivery is one
-scheduled SimPy event whose callback is the
-receiver's handler: no Store and no process per message.
+the n-th of each (its delay is drawn even when it is lost). A delivery is one SimPy
+queue entry (a slot object, ``_Delivery``) whose callback is the receiver's handler: no
+Store, no process and no ``simpy.Event`` per message. A broadcast walks its sender's plan
+(per neighbour: link stream, handler), rebuilt when the topology's neighbour tuple
+changes; its ``messages`` rows go to the table grouped by send (``netsim.trace.Sends``):
+the send's fields once, one float per receiver.
 
 Every row of the ``messages`` table carries its ``cause`` ("" delivered, ``loss``,
 ``range``, ``down``, ``blackout``, ``burst``). Faults (``netsim.faults``) reach the channel

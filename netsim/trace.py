@@ -2,7 +2,9 @@
 
 Rows are appended positionally (no dict per row) and packed into typed per-column
 numpy chunks; bulk appends of numpy columns (the fast engine) are kept as chunks. A
-table can be switched off, after which appends cost one no-op call.
+table can be switched off, after which appends cost one no-op call. The channel writes
+``messages`` grouped by send (``Sends``: the send's fields once, one float per receiver),
+expanded into the same rows, values and dtypes.
 
 Tables and columns (units in seconds):
 
