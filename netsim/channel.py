@@ -4,9 +4,12 @@ Reachability is decided from the topology at send time. Every directed link (u, 
 gets its own stream (``netsim.rng`` key ``("link", u, v)``), created when the link is
 first used, so a draw never depends on traffic elsewhere. The stream alternates a
 block of loss indicators and a block of delays; the n-th message on the link gets
-the n-th of each (its delay is drawn even when it is lost). A delivery is one
-scheduled SimPy event whose callback is the
-receiver's handler: no Store and no process per message.
+the n-th of each (its delay is drawn even when it is lost). A delivery is one SimPy
+queue entry (a slot object, ``_Delivery``) whose callback is the receiver's handler: no
+Store, no process and no ``simpy.Event`` per message. A broadcast walks its sender's plan
+(per neighbour: link stream, handler), rebuilt when the topology's neighbour tuple
+changes; its ``messages`` rows go to the table grouped by send (``netsim.trace.Sends``):
+the send's fields once, one float per receiver.
 
 Every row of the ``messages`` table carries its ``cause`` ("" delivered, ``loss``,
 ``range``, ``down``, ``blackout``, ``burst``). Faults (``netsim.faults``) reach the channel
@@ -33,7 +36,7 @@ from netsim import rng
 from netsim.delay import ConstantDelay, DelayModel
 from netsim.faults import Window
 from netsim.loss import LossModel, NoLoss
-from netsim.trace import Table
+from netsim.trace import LOST_AS, Table
 from netsim.validate import ConfigError
 
 if TYPE_CHECKING:
@@ -45,6 +48,8 @@ BROADCAST = -1
 
 LOST = -1.0  # the delay a link stream yields for a lost message
 
+assert LOST_AS["loss"] == LOST  # the link's verdict is the row's value as it is
+
 
 @dataclass(frozen=True, slots=True)
 class Message:
@@ -54,6 +59,22 @@ class Message:
     dst: int  # BROADCAST for a broadcast
     kind: str
     payload: Any = None
+
+
+_new = object.__new__
+_SET = tuple(getattr(Message, f).__set__ for f in ("src", "dst", "kind", "payload"))
+
+
+def new_message(src: int, dst: int, kind: str, payload: Any = None) -> Message:
+    """``Message(src, dst, kind, payload)``, the same object, built without the frozen
+    dataclass's ``__init__`` (its four ``object.__setattr__`` calls cost 40 % more)."""
+    message = _new(Message)
+    set_src, set_dst, set_kind, set_payload = _SET
+    set_src(message, src)
+    set_dst(message, dst)
+    set_kind(message, kind)
+    set_payload(message, payload)
+    return message
 
 
 class Channel:
@@ -81,6 +102,7 @@ class Channel:
         self._planned: dict[int, list[tuple[float, float]]] = {}  # node → down windows [start, end)
         self._bursts: dict[tuple[int, int], np.random.Generator] = {}  # loss_burst draws per link
         self._faulty = False  # any fault: send takes the fault path
+        self._plans: dict[int, tuple[tuple[int, ...], Any]] = {}  # src → (its neighbours, _plan)
 
     def bind(
         self,
@@ -94,7 +116,10 @@ class Channel:
         if self._env is not None:
             raise ConfigError("a Channel belongs to one World; create a new Channel per World")
         self._env, self._topology, self._receivers = env, topology, receivers
-        self._record, self._run = messages.append, run
+        self._run = run
+        self._sends = messages.sends()  # the messages rows, grouped by send
+        # a delivery's callbacks: one shared 1-tuple per receiver (SimPy only iterates them)
+        self._callbacks = [(receive,) for receive in receivers]
 
     def link(self, src: int, dst: int) -> Iterator[float]:
         """Directed link src → dst: per message, its delay (s), or ``LOST``."""
@@ -154,8 +179,21 @@ class Channel:
             return neighbors
         if message.dst in neighbors:
             return (message.dst,)
-        self._record(self._run, now, math.nan, message.src, message.dst, message.kind, True, "range")
+        self._lost_range(message, now)
         return None
+
+    def _lost_range(self, message: Message, now: float) -> None:
+        """The row of a unicast whose destination is out of range: lost, cause ``range``."""
+        sends = self._sends
+        sends.heads += (self._run, now, message.src, message.kind, (message.dst,))
+        sends.rows.append(LOST_AS["range"])
+        if len(sends.rows) >= sends.limit:
+            sends.pack()
+
+    def _plan(self, src: int, targets: tuple[int, ...]) -> tuple[tuple[Iterator[float], Any], ...]:
+        """Per target of ``src``, in order: (its link stream, its delivery callbacks)."""
+        callbacks = self._callbacks
+        return tuple((self.link(src, dst), callbacks[dst]) for dst in targets)
 
     def send(self, message: Message) -> None:
         """Transmit ``message`` now: to ``message.dst``, or to every neighbour if broadcast."""
@@ -164,35 +202,52 @@ class Channel:
             return
         env = self._env
         assert env is not None, "Channel.send before bind"
-        now = env.now
-        src, kind = message.src, message.kind
-        record, run = self._record, self._run
-        targets = self._targets(message, now)
-        if targets is None:
-            return
-        out = self._out.get(src) or self._out.setdefault(src, {})
-        receivers = self._receivers
-        for dst in targets:
-            link = out.get(dst)
-            if link is None:
-                link = self.link(src, dst)
+        now = env._now
+        src = message.src
+        if message.dst == BROADCAST:
+            targets = self._topology.neighbors(src, now)
+            plan = self._plans.get(src)
+            if plan is None or plan[0] is not targets:  # a new neighbourhood (the topology's tuple)
+                plan = self._plans[src] = (targets, self._plan(src, targets))
+            links = plan[1]
+            if not targets:
+                return
+        else:  # a unicast: one target, no plan
+            dst = message.dst
+            if dst not in self._topology.neighbors(src, now):
+                self._lost_range(message, now)
+                return
+            out = self._out.get(src)
+            link = out.get(dst) if out is not None else None
+            targets = (dst,)
+            links = ((link or self.link(src, dst), self._callbacks[dst]),)
+        sends = self._sends
+        rows = sends.rows
+        record, queue, eid = rows.append, env._queue, env._eid
+        sends.heads += (self._run, now, src, message.kind, targets)
+        for link, callbacks in links:
             delay = next(link)
-            if delay == -1.0:  # LOST
-                record(run, now, math.nan, src, dst, kind, True, "loss")
-            else:
-                record(run, now, now + delay, src, dst, kind, False, "")
-                _Delivery(env, delay, message, receivers[dst])
+            record(delay)  # the row: its delay, or LOST (Sends)
+            if delay != -1.0:  # not LOST
+                # ``env.schedule(delivery, NORMAL, delay)`` inlined: the same queue entry,
+                # with a slot object instead of a simpy.Event
+                delivery = _Delivery()
+                delivery.callbacks, delivery._value = callbacks, message
+                heappush(queue, (now + delay, NORMAL, next(eid), delivery))
+        if len(rows) >= sends.limit:
+            sends.pack()
 
     def _send_with_faults(self, message: Message) -> None:
         """``send`` with windows and down nodes: the same link draws, then the faults' verdicts."""
         env = self._env
         assert env is not None, "Channel.send before bind"
         now = env.now
-        src, kind = message.src, message.kind
-        record, run = self._record, self._run
+        src = message.src
         targets = self._targets(message, now)
-        if targets is None:
+        if not targets:
             return
+        sends = self._sends
+        sends.heads += (self._run, now, src, message.kind, targets)
         active = [w for w in self._windows if w.active(now)]
         for dst in targets:
             delay = next(self.link(src, dst))
@@ -214,22 +269,21 @@ class Channel:
             if self._is_down(dst, now, now + delay if not cause else now):
                 cause = "down"
             if cause:
-                record(run, now, math.nan, src, dst, kind, True, cause)
+                sends.rows.append(LOST_AS[cause])
             else:
-                record(run, now, now + delay, src, dst, kind, False, "")
-                _Delivery(env, delay, message, self._receivers[dst])
+                sends.rows.append(delay)
+                delivery = _Delivery()
+                delivery.callbacks, delivery._value = self._callbacks[dst], message
+                env.schedule(delivery, NORMAL, delay)  # type: ignore[arg-type]
+        if len(sends.rows) >= sends.limit:
+            sends.pack()
 
 
-class _Delivery(simpy.Event):
-    """One message arriving at one receiver: an already-triggered event whose only
-    callback is the receiver's handler (inlined ``Timeout``, without its checks)."""
+class _Delivery:
+    """One message arriving at one receiver, as a SimPy queue entry: what ``Environment.step``
+    reads of a triggered event (``callbacks``, ``_ok``, ``_value``) and nothing else — no
+    ``simpy.Event`` (its instance dict and ``__init__`` cost more than the delivery's handler).
+    ``callbacks`` is the receiver's shared ``(handler,)``; ``_value`` the message."""
 
-    def __init__(
-        self, env: simpy.Environment, delay: float, message: Message, receive: Callable[[simpy.Event], None]
-    ) -> None:
-        self.env = env
-        self.callbacks = [receive]
-        self._value = message
-        self._ok = True
-        # ``env.schedule(self, NORMAL, delay)`` inlined (same queue entry, one call less)
-        heappush(env._queue, (env._now + delay, NORMAL, next(env._eid), self))
+    __slots__ = ("callbacks", "_value")
+    _ok = True

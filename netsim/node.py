@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import simpy
 
-from netsim.channel import BROADCAST, Message
+from netsim.channel import BROADCAST, Message, new_message
 from netsim.clock import Clock
 from netsim.validate import ConfigError, check_finite, check_nonnegative, check_positive
 
@@ -178,20 +178,19 @@ class Node:
         return app
 
     def _deliver(self, event: simpy.Event) -> None:
-        if not self.up:  # in flight when the node crashed (a planned crash loses it at send time)
-            self.dropped_down += 1
-            return
         message: Message = event._value
         app = self._handlers.get(message.kind)
-        if app is None:
+        if app is not None and self.up:
+            app.on_message(message, self._read(self._env._now))
+        elif not self.up:  # in flight when the node crashed (a planned crash loses it at send time)
+            self.dropped_down += 1
+        else:
             self.unhandled += 1
-            return
-        app.on_message(message, self._read(self._env.now))
 
     # -- the clock ------------------------------------------------------------
     def timestamp(self) -> float:
         """Read this node's clock now (resolution and jitter included), seconds."""
-        return self.clock.read(self._env.now)
+        return self.clock.read(self._env._now)
 
     def _schedule(self, timer: Timer, *, moved: bool = False) -> None:
         """Schedule ``timer``'s firing; ``moved``: only if the clock's new law moves it."""
@@ -274,14 +273,14 @@ class Node:
 
     def send(self, dst: int, kind: str, payload: Any = None) -> Message:
         """Unicast ``payload`` to ``dst``; lost if ``dst`` is not a neighbour now (not sent if down)."""
-        message = Message(self.id, dst, kind, payload)
+        message = new_message(self.id, dst, kind, payload)
         if self.up:
             self._channel.send(message)
         return message
 
     def broadcast(self, kind: str, payload: Any = None) -> Message:
         """Send ``payload`` to every current neighbour (nothing is sent while the node is down)."""
-        message = Message(self.id, BROADCAST, kind, payload)
+        message = new_message(self.id, BROADCAST, kind, payload)
         if self.up:
             self._channel.send(message)
         return message

@@ -2,7 +2,9 @@
 
 Rows are appended positionally (no dict per row) and packed into typed per-column
 numpy chunks; bulk appends of numpy columns (the fast engine) are kept as chunks. A
-table can be switched off, after which appends cost one no-op call.
+table can be switched off, after which appends cost one no-op call. The channel writes
+``messages`` grouped by send (``Sends``: the send's fields once, one float per receiver),
+expanded into the same rows, values and dtypes.
 
 Tables and columns (units in seconds):
 
@@ -24,7 +26,8 @@ Tables and columns (units in seconds):
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+import itertools
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -136,6 +139,7 @@ class Table:
         self.enabled = enabled
         self._chunks: list[dict[str, Any]] = []  # column name → ndarray or Categorical
         self._flat: list[Any] = []
+        self._sends: Sends | None = None
         self.append: Callable[..., None] = self._appender() if enabled else _noop
         if not enabled:
             self.extend = _noop  # type: ignore[method-assign,assignment]
@@ -153,6 +157,21 @@ class Table:
 
         return append
 
+    def sends(self) -> Sends:
+        """The ``messages`` table's rows grouped by send (``Sends``), for the channel's hot loop.
+
+        From the first call on, every row of the table goes through it (``append`` included),
+        so rows stay in the order they are made; one ``Sends`` per table, whatever the writers.
+        """
+        if self._sends is None:
+            if tuple(self.columns) != SCHEMAS["messages"]:
+                raise ConfigError(f"{self.name}: sends() needs the messages schema")
+            self._flush()
+            self._sends = Sends(self)
+            if self.enabled:
+                self.append = self._sends.append_row
+        return self._sends
+
     def extend(self, columns: Mapping[str, Any]) -> None:
         """Append many rows at once: one equal-length array (or scalar) per column."""
         self._flush()
@@ -166,6 +185,11 @@ class Table:
         self._chunks.append(chunk)
 
     def _flush(self) -> None:
+        self._flush_flat()
+        if self._sends is not None:
+            self._sends.pack()
+
+    def _flush_flat(self) -> None:
         flat = self._flat
         if flat:
             width = len(self.columns)
@@ -175,7 +199,10 @@ class Table:
             flat.clear()
 
     def __len__(self) -> int:
-        return sum(len(next(iter(ch.values()))) for ch in self._chunks) + len(self._flat) // len(self.columns)
+        pending = len(self._flat) // len(self.columns)
+        if self._sends is not None:
+            pending += len(self._sends.rows)
+        return sum(len(next(iter(ch.values()))) for ch in self._chunks) + pending
 
     def to_frame(self) -> pd.DataFrame:
         """The table as a DataFrame with the schema's dtypes (empty if disabled)."""
@@ -190,6 +217,80 @@ class Table:
             else:
                 data[c.name] = np.concatenate(parts) if parts else np.array([], dtype=c.dtype)
         return pd.DataFrame(data)
+
+
+CAUSES = ("", "loss", "range", "down", "blackout", "burst")  # messages.cause, by its code in ``Sends``
+CAUSE_CODE = {cause: code for code, cause in enumerate(CAUSES)}
+# a lost row's value in ``Sends.rows``: −code
+LOST_AS = {cause: -float(code) for code, cause in enumerate(CAUSES) if code}
+
+
+class Sends:
+    """``messages`` rows as the channel makes them, columnar per send (design.md §7).
+
+    Per send, ``heads`` gets 5 values: run, t_send, src, kind and ``dsts``, the tuple of its
+    receivers (one row each, in order); per row, ``rows`` gets one float: the delay (s;
+    t_recv = t_send + delay) if delivered, else −code of its cause in ``CAUSES`` (−1.0
+    ``loss``, −2.0 ``range``, …; a delay is never negative). Every ``_CHUNK_ROWS`` rows
+    (``len(rows) >= limit``: call ``pack()``) and before the table is read they become one
+    chunk of the table: the rows, values and dtypes one ``append`` per row would make.
+    """
+
+    def __init__(self, table: Table) -> None:
+        self._table = table
+        self.heads: list[Any] = []
+        self.rows: list[float] = []
+        # a disabled table's buffers are only emptied, now and then
+        self.limit = _CHUNK_ROWS if table.enabled else 1024
+        self._append_flat = table.append
+
+    def append_row(
+        self, run: int, t_send: float, t_recv: float, src: int, dst: int, kind: str, lost: bool, cause: str
+    ) -> None:
+        """One row in ``Table.append``'s order (kept as it is, after the sends made so far)."""
+        if self.heads:
+            self.pack()
+        self._append_flat(run, t_send, t_recv, src, dst, kind, lost, cause)
+
+    def pack(self) -> None:
+        """Move the buffered rows into the table as one chunk (a disabled table drops them)."""
+        heads, rows = self.heads, self.rows
+        if not heads:
+            return
+        table = self._table
+        if table.enabled:
+            table._flush_flat()  # rows appended one by one before these sends
+            dsts = heads[4::5]
+            counts = np.fromiter(map(len, dsts), dtype=np.int64, count=len(dsts))
+            delay = np.asarray(rows, dtype=np.float64)
+            t_send = np.repeat(np.asarray(heads[1::5], dtype=np.float64), counts)
+            lost = delay < 0
+            codes = np.where(lost, -delay, 0.0).astype(np.int64)
+            kinds = _typed(heads[3::5], "category")
+            table._chunks.append(
+                {
+                    "run": np.repeat(np.asarray(heads[0::5], dtype=np.int64), counts),
+                    "t_send": t_send,
+                    "t_recv": np.where(lost, np.nan, t_send + delay),
+                    "src": np.repeat(np.asarray(heads[2::5], dtype=np.int64), counts),
+                    "dst": np.fromiter(itertools.chain.from_iterable(dsts), dtype=np.int64, count=len(rows)),
+                    "kind": _present(np.repeat(kinds.codes, counts), list(kinds.categories)),
+                    "lost": lost,
+                    "cause": _present(codes, CAUSES),
+                }
+            )
+        heads.clear()
+        rows.clear()
+
+
+def _present(codes: np.ndarray, labels: Sequence[str]) -> pd.Categorical:
+    """``codes`` into ``labels`` as a Categorical of the labels present only (as ``_typed``)."""
+    present = np.flatnonzero(np.bincount(codes, minlength=len(labels)))
+    if len(present) < len(labels):
+        remap = np.zeros(len(labels), dtype=np.int64)
+        remap[present] = np.arange(len(present))
+        codes = remap[codes]
+    return pd.Categorical.from_codes(codes, [labels[i] for i in present])
 
 
 def _typed(values: Any, dtype: str) -> Any:
