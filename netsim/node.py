@@ -15,6 +15,7 @@ the node's pending timers to the instants at which the new law reaches their tar
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import simpy
+from simpy.events import NORMAL
 
 from netsim.channel import BROADCAST, Message
 from netsim.clock import Clock
@@ -104,10 +106,27 @@ class Application:
             self.recorder.measurement(self.node.id, peer, quantity, float(zeta), int(rounds))
 
 
-class Timer:
-    """A pending local-time timer; ``cancel()`` stops it (and a periodic one for good)."""
+def _unqueue(queue: list[Any], timer: Timer) -> None:
+    """Take ``timer``'s pending entry out of the event queue (a clock fault moves it: rare).
 
-    __slots__ = ("node", "callback", "target_local_s", "period_s", "cancelled", "_event", "_due")
+    The order of the other entries is their keys' order, whatever the heap's layout."""
+    for i, entry in enumerate(queue):
+        if entry[3] is timer:
+            last = queue.pop()
+            if i < len(queue):
+                queue[i] = last
+                heapq.heapify(queue)
+            return
+
+
+class Timer:
+    """A pending local-time timer; ``cancel()`` stops it (and a periodic one for good).
+
+    The timer is its own SimPy queue entry (``callbacks``/``_ok``, as ``env.step`` reads
+    them): scheduling it pushes ``(t, NORMAL, eid, timer)`` exactly as ``env.timeout``
+    would, without a Timeout object and its callback list per firing."""
+
+    __slots__ = ("node", "callback", "target_local_s", "period_s", "cancelled", "_due", "callbacks", "_ok")
 
     def __init__(
         self, node: Node, callback: Callable[[], Any], target_local_s: float, period_s: float | None
@@ -115,19 +134,16 @@ class Timer:
         self.node, self.callback = node, callback
         self.target_local_s, self.period_s = target_local_s, period_s
         self.cancelled = False
-        self._event: simpy.Event | None = None  # the pending firing (a rescheduled timer's old one is stale)
-        self._due = math.nan  # its global time
+        self._due = math.nan  # global time of its pending queue entry (NaN: none)
+        self.callbacks: list[Callable[[Timer], None]] | None = None  # set by env.step: None once popped
+        self._ok = True
 
     def cancel(self) -> None:
         self.cancelled = True
         self.node._timers.pop(self, None)
 
-    def _fire(self, event: simpy.Event) -> None:
-        if event is not self._event:
-            return
-        # drop the timer ↔ event reference cycle now, so both are freed by reference counting
-        # (left to the cyclic GC, their garbage makes its full collections grow with the network)
-        self._event = None
+    def _fire(self) -> None:
+        self._due = math.nan
         if self.cancelled:
             return
         if self.period_s is not None:
@@ -138,8 +154,11 @@ class Timer:
         self.callback()
 
 
-def _fire(event: simpy.Event) -> None:
-    event._value._fire(event)
+def _fire(timer: Timer) -> None:
+    timer._fire()
+
+
+_FIRE = [_fire]  # every timer's callback list (env.step only reads it)
 
 
 class Node:
@@ -198,15 +217,18 @@ class Node:
         if not self.up:
             timer.cancelled = True
             return
-        clock, now = self.clock, self._env.now
+        clock, env = self.clock, self._env
+        now = env._now
         t_fire = clock.to_global(clock.tick_at_or_after(timer.target_local_s), now)
         delay = t_fire - now
-        delay = delay if delay > 0 else 0.0
-        if moved and now + delay == timer._due:
-            return
-        event = self._env.timeout(delay, timer)
-        event.callbacks.append(_fire)
-        timer._event, timer._due = event, now + delay
+        due = now + (delay if delay > 0 else 0.0)
+        if moved:
+            if due == timer._due:
+                return
+            _unqueue(env._queue, timer)
+        timer._due, timer.callbacks = due, _FIRE
+        # = env.schedule(timer, NORMAL, delay): the same key (time, priority, eid)
+        heapq.heappush(env._queue, (due, NORMAL, next(env._eid), timer))
         self._timers[timer] = None
 
     def _clock_changed(self, at_s: float) -> None:
