@@ -154,11 +154,7 @@ class Timer:
         self.callback()
 
 
-def _fire(timer: Timer) -> None:
-    timer._fire()
-
-
-_FIRE = [_fire]  # every timer's callback list (env.step only reads it)
+_FIRE = [Timer._fire]  # every timer's callback list (env.step only reads it, calls it with the timer)
 
 
 class Node:
