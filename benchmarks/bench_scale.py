@@ -6,7 +6,7 @@ and the peak memory of a 10⁵-run ``moments`` study.
   20 iterations, best of 2 timings per size (CPU time of this process: the machine is shared).
 * des: ``des-rwp50`` (RWP, range 150 m, 8-round two-way sync every 10 s, exponential delays,
   10 % loss) with the area grown as 500 m·√(n/50) (same mean degree), 8 iterations (80 s),
-  message trace on; delivered messages per CPU second, best of 2.
+  message trace on; delivered messages per CPU second, best of 3 with the sizes interleaved.
 * moments: ``paper-rwp100`` with record.estimates = "moments", topology off, 10⁵ runs of
   20 iterations (the paper's 200 would take ≈ 10× the time; the moments' size is per k, so
   the peak grows by ≈ 10× the moments table, a few MB) through ``Experiment`` (serial,
@@ -31,6 +31,7 @@ FAST_SIZES = (1000, 10_000, 100_000)
 DES_SIZES = (50, 1000)
 ITERATIONS = 20
 REPEATS = 2
+DES_REPEATS = 3
 MOMENT_RUNS = 100_000
 
 
@@ -49,25 +50,29 @@ def fast_rate(n: int) -> tuple[float, float]:
     return n * ITERATIONS / best, 2 * float(res.topology.n_edges.mean()) / n
 
 
-def des_rate(n: int) -> tuple[float, int]:
-    """(delivered messages per CPU second, delivered) of one des run on n nodes."""
-    side = 500.0 * math.sqrt(n / 50)
-    spec = load_scenario(
-        "des-rwp50",
-        overrides={
+def des_rates() -> dict[int, tuple[float, int]]:
+    """{n: (delivered messages per CPU second, delivered)} of one des run per size, best of
+    ``DES_REPEATS`` with the sizes interleaved (the machine is shared: paired figures)."""
+    specs = {}
+    for n in DES_SIZES:
+        side = 500.0 * math.sqrt(n / 50)
+        overrides = {
             "network.nodes": n,
             "topology.area_m": [side, side],
             "estimator.iterations": 8,
             "record.messages": True,
-        },
-    )
-    best = 0.0
-    for _ in range(REPEATS):
-        start = time.process_time()
-        res = netsim.run(spec, runs=1, seed=1, engine="des")
-        delivered = int((~res.messages.lost).sum())
-        best = max(best, delivered / (time.process_time() - start))
-    return best, delivered
+        }
+        specs[n] = load_scenario("des-rwp50", overrides=overrides)
+    best = dict.fromkeys(DES_SIZES, 0.0)
+    delivered = dict.fromkeys(DES_SIZES, 0)
+    for _ in range(DES_REPEATS):
+        for n in DES_SIZES:
+            start = time.process_time()
+            res = netsim.run(specs[n], runs=1, seed=1, engine="des")
+            elapsed = time.process_time() - start
+            delivered[n] = int((~res.messages.lost).sum())
+            best[n] = max(best[n], delivered[n] / elapsed)
+    return {n: (best[n], delivered[n]) for n in DES_SIZES}
 
 
 def _moments_study(out: str, queue: mp.Queue) -> None:
@@ -110,9 +115,11 @@ def main() -> None:
         fast[n], degree = fast_rate(n)
         print(f"fast, {n:,} nodes: {fast[n]:,.0f} node-iterations/s (mean degree {degree:.1f})")
     des = {}
-    for n in DES_SIZES:
-        des[n], delivered = des_rate(n)
-        print(f"des, {n:,} nodes: {des[n]:,.0f} delivered msgs/s ({delivered:,} delivered in 80 s)")
+    for n, (des[n], delivered) in des_rates().items():
+        print(
+            f"des, {n:,} nodes: {des[n]:,.0f} delivered msgs/s ({1e6 / des[n]:.1f} µs each; "
+            f"{delivered:,} delivered in 80 s)"
+        )
     print(f"des: 1000 nodes ÷ 50 nodes = {des[1000] / des[50]:.2f} (target ≥ 0.8)")
     peak, wall, size, runs = moments_peak()
     print(

@@ -142,6 +142,14 @@ class Timer:
         self.cancelled = True
         self.node._timers.pop(self, None)
 
+    def rearm(self, tau_s: float) -> None:
+        """Fire again when the node's clock reads ``tau_s``: ``node.at_local(tau_s, callback)``
+        (the same queue order), reusing this one-shot timer once it has fired."""
+        if self.period_s is not None or self.cancelled or self in self.node._timers:
+            raise ConfigError("rearm: only a one-shot timer that has fired (not cancelled) can be re-armed")
+        self.target_local_s = self.node._check_target(tau_s)
+        self.node._schedule(self)
+
     def _fire(self) -> None:
         self._due = math.nan
         if self.cancelled:
@@ -236,13 +244,17 @@ class Node:
 
     def at_local(self, tau_s: float, callback: Callable[[], Any]) -> Timer:
         """Call ``callback()`` when this node's clock reads ``tau_s``."""
+        timer = Timer(self, callback, self._check_target(tau_s), None)
+        self._schedule(timer)
+        return timer
+
+    def _check_target(self, tau_s: float) -> float:
+        """``tau_s``, refused if not finite or in the past of this node's clock."""
         tau = check_finite("tau_s", tau_s)
         now_local = self.clock.local(self._env.now)
         if tau < now_local:
             raise ConfigError(f"tau_s = {tau} is in the past of node {self.id}'s clock (now {now_local})")
-        timer = Timer(self, callback, tau, None)
-        self._schedule(timer)
-        return timer
+        return tau
 
     def _check_period(self, name: str, period_s: float, reading_s: float) -> None:
         """Refuse 0 < P < ``ULPS``·ulp(reading): τ + P would round to (almost) τ and time stall."""

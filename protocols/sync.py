@@ -51,15 +51,13 @@ stop changing after some k_0.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from netsim.channel import Message
-from netsim.node import Application
+from netsim.node import Application, Timer
 from protocols.pairwise import PairHistory, estimate_rounds, offset_instant
 from protocols.relative import SYNC_DEFAULTS, WeightRule, Weights, update
 
@@ -106,7 +104,7 @@ class RelativeSync(Application):
         self.x_s, self.x_o = reference if reference is not None else initial
         self.k = 0
         self.pending: dict[int, tuple[float, float, float, float, float, float]] = {}
-        self._sessions: dict[int, dict[str, Any]] = {}
+        self._sessions: dict[int, _Session] = {}
         self._session_id = 0
         self._frozen: dict[tuple[int, str], float] = {}
         self.on_update, self.on_measurement = on_update, on_measurement
@@ -147,35 +145,24 @@ class RelativeSync(Application):
                 continue
             self._session_id += 1
             sid = self._session_id
-            self._sessions[sid] = {"v": v, "rounds": {}, "x": None}
-            timer = self.node.after_local(0.0, functools.partial(self._send_req, sid, v, 0, 0.0))
-            timer.callback = functools.partial(self._send_req, sid, v, 0, timer.target_local_s)
-
-    def _send_req(self, sid: int, v: int, r: int, base: float) -> None:
-        """Round r of session sid; then the next round (or the close) at base + (r + 1)·spacing_s.
-
-        One pending timer per session, not rounds + 1: the event queue stays small."""
-        self.node.send(v, "sync_req", (sid, r, self.node.timestamp()))
-        target = base + (r + 1) * self.spacing_s
-        if r + 1 < self.rounds:
-            self.node.at_local(target, functools.partial(self._send_req, sid, v, r + 1, base))
-        else:
-            self.node.at_local(target, functools.partial(self._close, sid))
+            session = self._sessions[sid] = _Session(self, sid, v)
+            session.timer = self.node.after_local(0.0, session.step)
+            session.base = session.timer.target_local_s
 
     def _close(self, sid: int) -> None:
         session = self._sessions.pop(sid)
-        v, done = session["v"], session["rounds"]
+        v, done = session.v, session.done
         history = self.history.get(v)
         if history is None:
             history = self.history[v] = PairHistory(self.window, self.window_s)
         if done:
             history.add_session(np.array([done[r] for r in sorted(done)]))
-        if not done or len(history) < self.min_rounds or session["x"] is None:
+        if not done or len(history) < self.min_rounds or session.x is None:
             if self.on_measurement is not None:
                 self.on_measurement(self.node.id, v, math.nan, math.nan, len(done))
             return
         fit = estimate_rounds(*history.arrays(), fit=self.fit)
-        x_s_v, x_o_v = session["x"]
+        x_s_v, x_o_v = session.x
         zeta_s = math.log(fit.alpha)
         tau_v = fit.tau_v_mid_s
         if self.window > 1:  # window = 1: the single-session estimator, bit for bit
@@ -207,8 +194,35 @@ class RelativeSync(Application):
             sid, r, t1, t2, t3, x_s_v, x_o_v = p
             session = self._sessions.get(sid)
             if session is not None:  # a late reply to a closed session is dropped
-                session["rounds"][r] = (t1, t2, t3, rx_local_s)
-                session["x"] = (x_s_v, x_o_v)
+                session.done[r] = (t1, t2, t3, rx_local_s)
+                session.x = (x_s_v, x_o_v)
         else:  # sync_result: the lower-id neighbour's measurement of x_src − x_me
             zeta_s, zeta_o, var_s, var_o, x_s_u, x_o_u = p
             self.pending[message.src] = (-zeta_s, -zeta_o, x_s_u, x_o_u, var_s, var_o)
+
+
+class _Session:
+    """One two-way session with neighbour ``v``: its complete rounds (``done``: r → T1..T4), the
+    neighbour's estimates of its last reply (``x``), and its rounds on one re-armed timer:
+    round r at base + r·spacing_s, the close at base + rounds·spacing_s (one pending timer
+    per session, and no new timer, callback or dict per round)."""
+
+    __slots__ = ("app", "sid", "v", "r", "base", "timer", "done", "x")
+
+    def __init__(self, app: RelativeSync, sid: int, v: int) -> None:
+        self.app, self.sid, self.v, self.r = app, sid, v, 0
+        self.base = 0.0
+        self.timer: Timer | None = None
+        self.done: dict[int, tuple[float, float, float, float]] = {}
+        self.x: tuple[float, float] | None = None
+
+    def step(self) -> None:
+        app, r = self.app, self.r
+        if r == app.rounds:
+            self.timer = None  # no session ↔ timer cycle left for the cyclic GC
+            app._close(self.sid)
+            return
+        node = app.node
+        node.send(self.v, "sync_req", (self.sid, r, node.timestamp()))
+        self.r = r + 1
+        self.timer.rearm(self.base + (r + 1) * app.spacing_s)  # type: ignore[union-attr]

@@ -8,7 +8,9 @@ periodic timer (rescheduled before its callback runs) and for timers a clock fau
 
 from __future__ import annotations
 
-from netsim import Application, Channel, Clock, ConstantDelay, Message, StaticTopology, World
+import pytest
+
+from netsim import Application, Channel, Clock, ConfigError, ConstantDelay, Message, StaticTopology, World
 
 
 class Log(Application):
@@ -69,3 +71,28 @@ def test_timers_timeouts_and_arrivals_at_one_instant_run_in_scheduling_order() -
         (1.0, "rx"),
         (1.0, "F"),
     ]
+
+
+def test_rearm_queues_like_a_new_at_local_timer_and_refuses_misuse() -> None:
+    """A re-armed one-shot takes its place in the queue when re-armed, as ``at_local`` would."""
+    world = World([Clock()], StaticTopology(1, []))
+    node, env, log = world.nodes[0], world.env, []
+
+    def first() -> None:
+        log.append((world.now, "first"))
+        env.timeout(0.5).callbacks.append(lambda _: log.append((world.now, "before")))
+        timer.rearm(1.0)  # queued between the two timeouts
+        env.timeout(0.5).callbacks.append(lambda _: log.append((world.now, "after")))
+        with pytest.raises(ConfigError, match="rearm"):
+            timer.rearm(2.0)  # pending again
+
+    timer = node.at_local(0.5, first)
+    timer.callback = lambda: log.append((world.now, "again")) if log else first()
+    world.run(2.0)
+    assert log == [(0.5, "first"), (1.0, "before"), (1.0, "again"), (1.0, "after")]
+    with pytest.raises(ConfigError, match="in the past"):
+        timer.rearm(1.5)
+    periodic = node.every_local(1.0, lambda: None)
+    with pytest.raises(ConfigError, match="rearm"):
+        periodic.rearm(5.0)
+    periodic.cancel()
