@@ -5,8 +5,10 @@ and the peak memory of a 10⁵-run ``moments`` study.
   noise N(0, 1e-4)) with the area grown as 69 m·√n per side (mean degree ≈ 8); 1 run,
   20 iterations, best of 2 timings per size (CPU time of this process: the machine is shared).
 * des: ``des-rwp50`` (RWP, range 150 m, 8-round two-way sync every 10 s, exponential delays,
-  10 % loss) with the area grown as 500 m·√(n/50) (same mean degree), 8 iterations (80 s),
-  message trace on; delivered messages per CPU second, best of 3 with the sizes interleaved.
+  10 % loss) with the area grown as 500 m·√(n/50) (same density; the border leaves 50 nodes a
+  mean degree of ≈ 15 against ≈ 19 at 1000 — at a matched 18.6, in a 430 m square, 50 nodes
+  deliver the same messages per second within 2 %), 8 iterations (80 s), message trace on;
+  delivered messages per CPU second, best of 3 with the sizes interleaved.
 * moments: ``paper-rwp100`` with record.estimates = "moments", topology off, 10⁵ runs of
   20 iterations (the paper's 200 would take ≈ 10× the time; the moments' size is per k, so
   the peak grows by ≈ 10× the moments table, a few MB) through ``Experiment`` (serial,
@@ -50,8 +52,8 @@ def fast_rate(n: int) -> tuple[float, float]:
     return n * ITERATIONS / best, 2 * float(res.topology.n_edges.mean()) / n
 
 
-def des_rates() -> dict[int, tuple[float, int]]:
-    """{n: (delivered messages per CPU second, delivered)} of one des run per size, best of
+def des_rates() -> dict[int, tuple[float, int, float]]:
+    """{n: (delivered messages per CPU second, delivered, mean degree)} of one des run per size, best of
     ``DES_REPEATS`` with the sizes interleaved (the machine is shared: paired figures)."""
     specs = {}
     for n in DES_SIZES:
@@ -65,14 +67,16 @@ def des_rates() -> dict[int, tuple[float, int]]:
         specs[n] = load_scenario("des-rwp50", overrides=overrides)
     best = dict.fromkeys(DES_SIZES, 0.0)
     delivered = dict.fromkeys(DES_SIZES, 0)
+    degree = dict.fromkeys(DES_SIZES, 0.0)
     for _ in range(DES_REPEATS):
         for n in DES_SIZES:
             start = time.process_time()
             res = netsim.run(specs[n], runs=1, seed=1, engine="des")
             elapsed = time.process_time() - start
             delivered[n] = int((~res.messages.lost).sum())
+            degree[n] = 2 * float(res.topology.n_edges.mean()) / n
             best[n] = max(best[n], delivered[n] / elapsed)
-    return {n: (best[n], delivered[n]) for n in DES_SIZES}
+    return {n: (best[n], delivered[n], degree[n]) for n in DES_SIZES}
 
 
 def _moments_study(out: str, queue: mp.Queue) -> None:
@@ -115,10 +119,10 @@ def main() -> None:
         fast[n], degree = fast_rate(n)
         print(f"fast, {n:,} nodes: {fast[n]:,.0f} node-iterations/s (mean degree {degree:.1f})")
     des = {}
-    for n, (des[n], delivered) in des_rates().items():
+    for n, (des[n], delivered, degree) in des_rates().items():
         print(
             f"des, {n:,} nodes: {des[n]:,.0f} delivered msgs/s ({1e6 / des[n]:.1f} µs each; "
-            f"{delivered:,} delivered in 80 s)"
+            f"{delivered:,} delivered in 80 s; mean degree {degree:.1f})"
         )
     print(f"des: 1000 nodes ÷ 50 nodes = {des[1000] / des[50]:.2f} (target ≥ 0.8)")
     peak, wall, size, runs = moments_peak()
