@@ -197,7 +197,8 @@ class _Nodes:
             c = self.codes[self.bounds[i] : self.bounds[i + 1]]
             if len(np.unique(c)) != len(c):
                 raise ConfigError(
-                    f"moments: two parts of one cell for runs [{self.run[i]}, {self.run[i] + self.span[i]})"
+                    f"moments: two parts of one cell for runs [{self.run[i]}, {self.run[i] + self.span[i]}) "
+                    "(a batch counted twice?)"
                 )
         stop = self.run + self.span
         overlap = np.flatnonzero(self.run[1:] < stop[:-1])

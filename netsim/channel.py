@@ -175,6 +175,8 @@ class Channel:
         """Who ``message`` goes to now: every neighbour, or its destination; None (recorded lost,
         cause ``range``) when a unicast's destination is out of range."""
         neighbors = self._topology.neighbors(message.src, now)
+        if type(neighbors) is not tuple:  # a user topology's list or array: a snapshot of it
+            neighbors = tuple(neighbors)
         if message.dst == BROADCAST:
             return neighbors
         if message.dst in neighbors:
@@ -206,6 +208,8 @@ class Channel:
         src = message.src
         if message.dst == BROADCAST:
             targets = self._topology.neighbors(src, now)
+            if type(targets) is not tuple:  # a list or array a user topology may change in place
+                targets = tuple(targets)
             plan = self._plans.get(src)
             if plan is None or plan[0] is not targets:  # a new neighbourhood (the topology's tuple)
                 plan = self._plans[src] = (targets, self._plan(src, targets))

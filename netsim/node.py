@@ -145,8 +145,14 @@ class Timer:
     def rearm(self, tau_s: float) -> None:
         """Fire again when the node's clock reads ``tau_s``: ``node.at_local(tau_s, callback)``
         (the same queue order), reusing this one-shot timer once it has fired."""
-        if self.period_s is not None or self.cancelled or self in self.node._timers:
-            raise ConfigError("rearm: only a one-shot timer that has fired (not cancelled) can be re-armed")
+        if self.period_s is not None:
+            raise ConfigError("rearm: a periodic timer re-arms itself; only a one-shot timer can be re-armed")
+        if self.cancelled:
+            raise ConfigError(
+                "rearm: the timer was cancelled (by cancel() or its node's crash); use at_local"
+            )
+        if self in self.node._timers:
+            raise ConfigError("rearm: the timer is still pending; it can be re-armed once it has fired")
         self.target_local_s = self.node._check_target(tau_s)
         self.node._schedule(self)
 

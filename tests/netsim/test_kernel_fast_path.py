@@ -242,3 +242,52 @@ def test_the_kernel_benchmark_skips_wsnsimpy_with_one_line(monkeypatch: pytest.M
     monkeypatch.setattr(bench, "install_wsnsimpy", no_pip)
     lines = bench.wsnsimpy_lines(10.0, 1.0)
     assert len(lines) == 1 and lines[0].startswith("wsnsimpy: skipped") and "No matching" in lines[0]
+
+
+class _InPlace:
+    """A user topology that hands out its own per-node lists (or arrays) and edits them in place."""
+
+    n_nodes = 4
+
+    def __init__(self, as_array: bool) -> None:
+        self._lists: list[list[int]] = [[] for _ in range(4)]
+        self._phase: int | None = None
+        self._as_array = as_array
+
+    def neighbors(self, u: int, t: float) -> list[int] | np.ndarray:
+        phase = int(t) % 2
+        if phase != self._phase:
+            self._phase = phase
+            for nb in self._lists:
+                nb.clear()
+            for a, b in [(0, 1), (2, 3)] if phase == 0 else [(0, 2), (0, 3)]:
+                self._lists[a].append(b)
+                self._lists[b].append(a)
+        return np.array(self._lists[u], dtype=np.int64) if self._as_array else self._lists[u]
+
+    def edges(self, t: float) -> np.ndarray:
+        return np.zeros((0, 2), np.int64)
+
+
+@pytest.mark.parametrize("as_array", [False, True], ids=["list", "array"])
+def test_a_broadcast_goes_to_the_neighbours_at_send_time_whatever_container(as_array: bool) -> None:
+    """A topology may return a list it edits later, or an array: each broadcast goes (and its rows
+    say it went) to the neighbours neighbors() gave at its send time."""
+    world = World([Clock() for _ in range(4)], _InPlace(as_array), Channel())  # type: ignore[arg-type]
+    received: list[tuple[float, int]] = []
+
+    class Heard(Application):
+        kinds = ("b",)
+
+        def on_message(self, message: Message, rx_local_s: float) -> None:
+            received.append((message.payload, self.node.id))
+
+    for node in world.nodes:
+        node.attach(Heard())
+    sender = world.nodes[0]
+    sender.every_local(0.5, lambda: sender.broadcast("b", sender.timestamp()), first_local_s=0.25)
+    world.run(4.0)
+    expect = [(t, v) for t in np.arange(0.25, 4.0, 0.5) for v in ((1,) if int(t) % 2 == 0 else (2, 3))]
+    assert sorted(received) == expect
+    rows = world.trace.to_frame("messages")
+    assert list(zip(rows["t_send"], rows["dst"])) == expect

@@ -83,7 +83,7 @@ def test_rearm_queues_like_a_new_at_local_timer_and_refuses_misuse() -> None:
         env.timeout(0.5).callbacks.append(lambda _: log.append((world.now, "before")))
         timer.rearm(1.0)  # queued between the two timeouts
         env.timeout(0.5).callbacks.append(lambda _: log.append((world.now, "after")))
-        with pytest.raises(ConfigError, match="rearm"):
+        with pytest.raises(ConfigError, match="rearm: the timer is still pending"):
             timer.rearm(2.0)  # pending again
 
     timer = node.at_local(0.5, first)
@@ -93,6 +93,12 @@ def test_rearm_queues_like_a_new_at_local_timer_and_refuses_misuse() -> None:
     with pytest.raises(ConfigError, match="in the past"):
         timer.rearm(1.5)
     periodic = node.every_local(1.0, lambda: None)
-    with pytest.raises(ConfigError, match="rearm"):
+    with pytest.raises(ConfigError, match="rearm: a periodic timer re-arms itself"):
         periodic.rearm(5.0)
     periodic.cancel()
+    cancelled = node.at_local(3.0, lambda: None)
+    cancelled.cancel()
+    with pytest.raises(
+        ConfigError, match=r"rearm: the timer was cancelled \(by cancel\(\) or its node's crash\)"
+    ):
+        cancelled.rearm(4.0)
