@@ -132,7 +132,7 @@ def _show(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> None:
-    from netsim.lab.cost import format_bytes
+    from netsim.lab.cost import format_bytes, format_count
     from netsim.lab.experiment import Experiment, check_executor, open_out
 
     check_executor(args.executor, args.workers, args.address)
@@ -155,7 +155,7 @@ def _run(args: argparse.Namespace) -> None:
     need = exp.estimate_cost()
     print(
         f"{name}: {exp.runs} runs × {len(exp.points)} point(s) on the {exp.engine} engine → {out} "
-        f"(≈ {format_bytes(need.table_bytes)} of tables, {len(exp.tasks)} tasks)"
+        f"(≈ {format_bytes(need.table_bytes)} of tables, {format_count(len(exp.tasks), 'task')})"
     )
     exp.run(out, executor=args.executor, workers=args.workers, address=args.address, quiet=args.quiet)
     if not args.no_report:

@@ -188,7 +188,7 @@ def add_parser(sub: Any) -> None:
 def command(args: argparse.Namespace, overrides: Mapping[str, Any]) -> None:
     """Run ``clocknet compare`` (``overrides``: the parsed ``--set`` pairs)."""
     from analysis import compare_report
-    from netsim.lab.cost import format_bytes
+    from netsim.lab.cost import format_bytes, format_count
 
     check_executor(args.executor, args.workers, args.address)
     if not args.accuracy_us > 0:
@@ -208,7 +208,7 @@ def command(args: argparse.Namespace, overrides: Mapping[str, Any]) -> None:
     names = [label["protocol.name"] for label in exp.labels]
     print(
         f"{name}: {exp.runs} paired runs × {len(names)} protocols ({', '.join(names)}) on the des engine "
-        f"→ {out} (≈ {format_bytes(need.table_bytes)} of tables, {len(exp.tasks)} tasks)"
+        f"→ {out} (≈ {format_bytes(need.table_bytes)} of tables, {format_count(len(exp.tasks), 'task')})"
     )
     exp.run(out, executor=args.executor, workers=args.workers, address=args.address, quiet=args.quiet)
     report, _ = compare_report.write_compare_report(

@@ -42,6 +42,7 @@ __all__ = [
     "available_memory",
     "parse_size",
     "format_bytes",
+    "format_count",
     "check_memory",
     "check_compute",
     "PEAK_FACTOR",
@@ -168,6 +169,11 @@ def format_bytes(n: float) -> str:
             return f"{n:.3g} {unit}"
         n /= 1024
     return f"{n:.3g} PiB"
+
+
+def format_count(n: int, noun: str) -> str:
+    """``1 task``, ``5 tasks``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def check_memory(

@@ -446,7 +446,7 @@ class Experiment:
         }
         if self.paired:  # absent without a paired axis: older identities stay as they were
             ident["paired"] = self.paired
-        files = self._input_files()
+        files = input_files(self.points)
         if files:  # a trace topology's content, not only its path: an edited file is another experiment
             ident["files"] = files
         try:
@@ -457,16 +457,6 @@ class Experiment:
                 "use 'unit' or 'inverse_variance' (or netsim.run for custom rules)"
             ) from None
         return json.loads(text)
-
-    def _input_files(self) -> dict[str, str]:
-        """SHA-256 of every file the points read (trace topologies), by the path as given."""
-        files = {}
-        for point in self.points:
-            top = point.section("topology")
-            if top["kind"] == "trace" and top["path"] not in files:
-                target, _ = topologies.trace_file(top)
-                files[top["path"]] = store.file_digest(target)["sha256"]
-        return files
 
     @property
     def experiment_id(self) -> str:
@@ -541,6 +531,8 @@ class Experiment:
                 identity = self.identity()
             if manifest.get("identity") != identity:
                 diff = _differences(manifest.get("identity", {}), identity)
+                if self._auto_task_runs and len(diff) > 1:  # the automatic task size follows the rest
+                    diff = [d for d in diff if d != "task_runs"]
                 shown = ", ".join(diff[:3]) + (f" and {len(diff) - 3} more" if len(diff) > 3 else "")
                 raise ConfigError(
                     f"{out} holds a different experiment (differs in {shown}); choose another --out"
@@ -773,12 +765,36 @@ def _read_parquet(path: Path, table: str) -> pd.DataFrame:
     return pd.read_parquet(path)
 
 
+def input_files(points: Sequence[Scenario]) -> dict[str, str]:
+    """SHA-256 of every file the points read (trace topologies: a BonnMotion trace's
+    ``.movements`` and ``.params``), by the path as given (``.params`` suffixed)."""
+    files = {}
+    for point in points:
+        top = point.section("topology")
+        if top["kind"] == "trace" and top["path"] not in files:
+            target, fmt = topologies.trace_file(top)
+            files[top["path"]] = store.file_digest(target)["sha256"]
+            params = Path(str(target).removesuffix(".gz").removesuffix(".movements") + ".params")
+            if fmt == "bonnmotion" and params.is_file():
+                files[top["path"] + ".params"] = store.file_digest(params)["sha256"]
+    return files
+
+
 def point_scenario(folder: store.Folder, point: int) -> Scenario:
-    """The scenario of grid point ``point`` of an open results folder."""
-    spec = folder.manifest["identity"]["scenario"]
+    """The scenario of grid point ``point`` of an open results folder (its input files as they were)."""
+    identity = folder.manifest["identity"]
+    spec = identity["scenario"]
     for field, value in folder.manifest["labels"][folder.check_point(point)].items():
         spec = set_field(spec, field, value)
-    return load_scenario(spec, seed=folder.manifest["identity"]["seed"])
+    scenario = load_scenario(spec, seed=identity["seed"])
+    made = identity.get("files", {})
+    for path, digest in input_files([scenario]).items():
+        if path in made and made[path] != digest:
+            raise ConfigError(
+                f"topology.path: {path} changed since {folder.out} was made (its SHA-256 differs); "
+                "restore that file to read these results"
+            )
+    return scenario
 
 
 def stream_seed(folder: store.Folder, point: int) -> np.random.SeedSequence:

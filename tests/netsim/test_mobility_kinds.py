@@ -218,8 +218,10 @@ def test_cli_refuses_a_missing_trace_in_one_line(tmp_path: Path, capsys) -> None
 
 
 def test_an_edited_trace_file_is_another_experiment(tmp_path: Path) -> None:
-    """The identity holds the trace's SHA-256, not only its path: a resume after an edit is refused."""
-    from netsim.lab.experiment import Experiment
+    """The identity holds the trace's SHA-256, not only its path: a resume after an edit is refused,
+    and so is reading the folder's scenario (the report's Fig. 4 would draw the edited file)."""
+    from netsim import store
+    from netsim.lab.experiment import Experiment, point_scenario
 
     path = write_trace(tmp_path, "bonnmotion")
     scenario = netsim.load_scenario(
@@ -227,7 +229,13 @@ def test_an_edited_trace_file_is_another_experiment(tmp_path: Path) -> None:
     )
     out = Experiment(scenario, runs=2, seed=0).run(tmp_path / "r", quiet=True)
     Experiment(scenario, runs=2, seed=0).run(out, quiet=True)  # unchanged: resumes (nothing to do)
-    movements = Path(f"{path}.movements")
-    movements.write_text(movements.read_text() + "\n")  # any edit: the content's digest changes
-    with pytest.raises(ConfigError, match=r"holds a different experiment \(differs in files"):
-        Experiment(scenario, runs=2, seed=0).run(out, quiet=True)
+    for name in (f"{path}.movements", f"{path}.params"):  # either file of a BonnMotion trace
+        edited = Path(name)
+        original = edited.read_text()
+        edited.write_text(original + "\n")  # any edit: the content's digest changes
+        with pytest.raises(ConfigError, match=r"holds a different experiment \(differs in files"):
+            Experiment(scenario, runs=2, seed=0).run(out, quiet=True)
+        with pytest.raises(ConfigError, match=r"topology.path: .* changed since .* was made"):
+            point_scenario(store.Folder.open(out), 0)  # what the report and readers load
+        edited.write_text(original)
+    assert point_scenario(store.Folder.open(out), 0).n_nodes == 6
