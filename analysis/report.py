@@ -108,6 +108,17 @@ def theory_for(scenario: Any, quantity: str) -> tuple[theory.JumpLinearSystem, n
     return system, e0, p0
 
 
+def _no_theory(scenario: Any) -> str:
+    """Why the report draws no theory curves although report.theory is on."""
+    kind = scenario.section("topology")["kind"]
+    if scenario.graph_set() is None:
+        return (
+            f"No theory curves: the MJLS theory needs a finite set of graphs under a Markov chain, "
+            f"and a {kind} topology has none (paper-rwp3-markov estimates such a chain from RWP)."
+        )
+    return f"No theory curves: the MJLS would have more than {THEORY_MAX_UNKNOWNS:,} unknowns."
+
+
 def _report_nodes(scenario: Any) -> list[int]:
     """report.nodes that were recorded (record.nodes); else the first two recorded non-references."""
     recorded = set(scenario.section("record").get("nodes") or range(scenario.n_nodes))
@@ -206,9 +217,13 @@ def _point_report(
                     f"Only {n_runs} runs: the figures draw no ±2 SE bands (from {plots.MIN_BAND_RUNS} runs "
                     "on; an SE from fewer runs is itself too uncertain to read as a band)."
                 )
-            doc.heading("Error moments against k (Fig. 3)" + (", against theory" if use_theory else ""), 3)
+            theories = {q: theory_for(scenario, q) if use_theory else None for q in QUANTITIES}
+            against = any(th is not None for th in theories.values())
+            doc.heading("Error moments against k (Fig. 3)" + (", against theory" if against else ""), 3)
+            if use_theory and not against:
+                doc.text(_no_theory(scenario))
             for q in QUANTITIES:
-                th = theory_for(scenario, q) if use_theory else None
+                th = theories[q]
                 steady = curve = None
                 if th is not None:
                     system, e0, p0 = th

@@ -192,7 +192,20 @@ def test_the_report_works_on_moments(tmp_path) -> None:
     write_report(out)
     md = (out / "report" / "report.md").read_text()
     assert "Errors at the last iteration (k = 30)" in md and "Fig. 3" in md
+    assert "Error moments against k (Fig. 3), against theory" in md  # a Markov scenario has theory
     assert "Fig. 5" not in md  # per-run figures need rows
+
+
+def test_a_report_without_theory_says_why_and_does_not_claim_it(tmp_path) -> None:
+    from analysis.report import write_report
+
+    overrides = {"network.nodes": 8, "estimator.iterations": 5, "record.estimates": "moments"}
+    spec = load_scenario("paper-rwp100", overrides=overrides)
+    out = Experiment(spec, runs=4, seed=1, batch_runs=4).run(tmp_path / "r", quiet=True)
+    write_report(out)
+    md = (out / "report" / "report.md").read_text()
+    assert "Error moments against k (Fig. 3)\n" in md and "against theory" not in md
+    assert "No theory curves: the MJLS theory needs a finite set of graphs" in md
 
 
 def test_fast_moments_skip_a_crashed_node_like_full_rows() -> None:
