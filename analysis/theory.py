@@ -207,8 +207,9 @@ def _covariance(noise_var: Any, edges: np.ndarray) -> np.ndarray:
 def _weights(weights: Any, n: int, graphs: Sequence[np.ndarray], var: np.ndarray) -> np.ndarray:
     """Weight matrices (N, n, n), W[i, u, v] = w_vu and W[i, u, u] = w_uu; ``var`` is (n, n).
 
-    A rule (name or callable) gives w_vu = rule(u, v, var_uv) and, as both engines do,
-    w_uu = the mean of u's neighbour weights in that mode (1 without neighbours).
+    A rule (name or callable) gives w_vu = rule(u, v, var_uv) on the union graph's edges (a
+    callable is called for those pairs only) and, as both engines do, w_uu = the mean of u's
+    neighbour weights in that mode (1 without neighbours).
     """
     N = len(graphs)
     if weights is None:
@@ -217,9 +218,10 @@ def _weights(weights: Any, n: int, graphs: Sequence[np.ndarray], var: np.ndarray
         raise ConfigError(f"weights must be one of {sorted(VECTOR_WEIGHTS)}, got {weights!r}")
     if isinstance(weights, str) or callable(weights):
         rule = WeightRule(weights, field="weights")  # the engines' rule: w_vu and w_uu
-        uu, vv = np.nonzero(~np.eye(n, dtype=bool))
-        pair = np.zeros((n, n))
-        pair[uu, vv] = rule.pairs(uu, vv, var[uu, vv])
+        union = np.unique(np.concatenate([*graphs, np.empty((0, 2), np.int64)]).reshape(-1, 2), axis=0)
+        uu, vv = np.concatenate([union[:, 0], union[:, 1]]), np.concatenate([union[:, 1], union[:, 0]])
+        pair = np.ones((n, n))  # off the union graph's edges: never read (J_i uses W on G_i's edges)
+        pair[uu, vv] = rule.pairs(uu, vv, var[uu, vv])  # a callable: once per pair that appears
         W = np.empty((N, n, n))
         for i, g in enumerate(graphs):
             dst = np.concatenate([g[:, 0], g[:, 1]])  # u hears v over each undirected edge

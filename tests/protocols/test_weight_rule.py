@@ -74,6 +74,23 @@ def test_the_theory_uses_the_engines_rule(rule) -> None:
         assert bits(np.diagonal(W[i])) == bits(WeightRule.self_weights(dst, w, N))
 
 
+def test_the_theory_calls_a_callable_rule_only_for_the_pairs_that_appear() -> None:
+    """No n × n evaluation: a user rule is asked for the union graph's directed edges only."""
+    asked: list[tuple[int, int]] = []
+
+    def rule(u: int, v: int, var: float) -> float:
+        asked.append((u, v))
+        return 1.0 + u + 0.1 * v
+
+    W = theory._weights(rule, N, GRAPHS, np.full((N, N), 1e-4))
+    union = {(int(a), int(b)) for g in GRAPHS for a, b in g} | {
+        (int(b), int(a)) for g in GRAPHS for a, b in g
+    }
+    assert sorted(set(asked)) == sorted(union) and len(asked) == len(union) < N * (N - 1)
+    for u, v in union:
+        assert W[:, u, v].tolist() == [1.0 + u + 0.1 * v] * len(GRAPHS)
+
+
 def test_the_des_protocol_and_the_fast_engine_hold_the_same_rule() -> None:
     from netsim.lab.engines import fast
 
