@@ -167,6 +167,16 @@ def _checked(parts: pd.DataFrame) -> pd.DataFrame:
     return p[COLUMNS]
 
 
+def _dense(cells: int, codes: np.ndarray, parts: pd.DataFrame) -> Sums:
+    """``parts``' sums placed at their cells' ``codes`` in arrays of ``cells`` (n = 0 elsewhere)."""
+    out = {}
+    for c in SUMS:
+        v = np.zeros(cells, np.int64 if c == "n" else float)
+        v[codes] = parts[c].to_numpy()
+        out[c] = v
+    return out
+
+
 def _frame(index: pd.MultiIndex, sums: Sums, run: int, span: int) -> pd.DataFrame:
     """The cells of ``index`` with a sample, as parts of the runs [run, run + span)."""
     has = sums["n"] > 0
@@ -212,13 +222,7 @@ class _Nodes:
     def sums(self, i: int) -> Sums:
         """Node i's sums over the whole index (n = 0 where it has no sample)."""
         lo, hi = self.bounds[i], self.bounds[i + 1]
-        rows, codes = self.parts.iloc[lo:hi], self.codes[lo:hi]
-        out = {}
-        for c in SUMS:
-            v = np.zeros(len(self.index), np.int64 if c == "n" else float)
-            v[codes] = rows[c].to_numpy()
-            out[c] = v
-        return out
+        return _dense(len(self.index), self.codes[lo:hi], self.parts.iloc[lo:hi])
 
     def fold(self, i: int, j: int, lo: int, hi: int) -> Sums:
         """Nodes i … j − 1, whose runs lie in [lo, hi), combined along the tree of aligned spans."""
@@ -251,17 +255,10 @@ def combine(a: pd.DataFrame, b: pd.DataFrame, *, run: int, span: int) -> pd.Data
     """a ⊕ b, the parts of two disjoint run sets (a's runs first), as parts of [run, run + span)."""
     a, b = _checked(a), _checked(b)
     index = pd.MultiIndex.from_frame(pd.concat([a[KEYS], b[KEYS]], ignore_index=True)).unique().sort_values()
-
-    def dense(p: pd.DataFrame) -> Sums:
-        codes = index.get_indexer(pd.MultiIndex.from_frame(p[KEYS]))
-        out = {}
-        for c in SUMS:
-            v = np.zeros(len(index), np.int64 if c == "n" else float)
-            v[codes] = p[c].to_numpy()
-            out[c] = v
-        return out
-
-    return _frame(index, _combine(dense(a), dense(b)), run, span)
+    a_sums, b_sums = (
+        _dense(len(index), index.get_indexer(pd.MultiIndex.from_frame(p[KEYS])), p) for p in (a, b)
+    )
+    return _frame(index, _combine(a_sums, b_sums), run, span)
 
 
 def error_stats(
