@@ -114,7 +114,7 @@ def _no_theory(scenario: Any) -> str:
     if scenario.graph_set() is None:
         return (
             f"No theory curves: the MJLS theory needs a finite set of graphs under a Markov chain, "
-            f"and a {kind} topology has none (paper-rwp3-markov estimates such a chain from RWP)."
+            f"and the topology (kind = {kind}) has none (paper-rwp3-markov estimates such a chain from RWP)."
         )
     return f"No theory curves: the MJLS would have more than {THEORY_MAX_UNKNOWNS:,} unknowns."
 
@@ -460,13 +460,15 @@ def _snapshots(doc: _Doc, scenario: Any, fig_dir: Path, tag: str) -> None:
             "sphere": "positions on the unit sphere, longitude/latitude",
         }
     else:
+        from netsim.lab.cost import format_count
+
         graphs = list(known.graphs)
         angle = 2 * np.pi * np.arange(scenario.n_nodes) / scenario.n_nodes
         pos = np.column_stack([np.cos(angle), np.sin(angle)])
         shots = [(pos, np.asarray(g, dtype=np.int64).reshape(-1, 2)) for g in graphs]
         area, titles, layout = (
             None,
-            [f"G{i + 1}: {len(s[1])} edges" for i, s in enumerate(shots)],
+            [f"G{i + 1}: {format_count(len(s[1]), 'edge')}" for i, s in enumerate(shots)],
             "synthetic",
         )
         where = {

@@ -1,4 +1,4 @@
-"""Kernel throughput: delivered messages per wall second vs bare SimPy timeout resumes.
+"""Kernel throughput: delivered messages per CPU second vs bare SimPy timeout resumes.
 
 100 nodes on a static random geometric graph (range set for mean degree 8 away from
 the boundary; the actual mean degree is printed), each broadcasting a
@@ -55,7 +55,7 @@ def raw_timeout_rate(n_events: int) -> float:
 
 
 def kernel_rate(duration_s: float, mean_degree: float) -> tuple[float, int, float]:
-    """Delivered messages per wall second, how many, and the graph's actual mean degree."""
+    """Delivered messages per CPU second, how many, and the graph's actual mean degree."""
     world = build_demo(100, seed=1, loss_p=0.1, mean_degree=mean_degree)
     degree = 2 * len(world.topology.edges(0.0)) / 100
     start = _clock()
@@ -81,7 +81,7 @@ def install_wsnsimpy(target: str) -> Any:
 def wsnsimpy_rate(
     wsp: Any, duration_s: float, mean_degree: float, loss_p: float = 0.1
 ) -> tuple[float, int, float]:
-    """wsnsimpy's delivered messages per wall second, how many, and its graph's mean degree."""
+    """wsnsimpy's delivered messages per CPU second, how many, and its graph's mean degree."""
     points, radius = random_geometric_points(100, mean_degree, seed=1)
 
     class BeaconNode(wsp.Node):  # type: ignore[misc,name-defined]

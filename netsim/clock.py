@@ -90,12 +90,8 @@ class _Change:
 
 
 def _normals(gen: np.random.Generator, std: float) -> Iterator[float]:
-    while True:
-        yield from (gen.standard_normal(_BLOCK) * std).tolist()
-
-
-def _normal_stream(gen: np.random.Generator, std: float) -> Iterator[float]:
-    """``_normals``' values, the same blocks drawn at the same moments, with ``next`` in C."""
+    """N(0, std²) values drawn ``_BLOCK`` at a time, each block when the last is used up
+    (``next`` runs in C: a chain of the blocks)."""
     blocks = ((gen.standard_normal(_BLOCK) * std).tolist() for _ in itertools.repeat(None))
     return itertools.chain.from_iterable(blocks)
 
@@ -149,7 +145,7 @@ class Clock:
             )
         self._reset_segments()
         self._jitter: Iterator[float] | None = (
-            _normal_stream(rngmod.generator(seed, "jitter"), self.read_jitter_s)  # type: ignore[arg-type]
+            _normals(rngmod.generator(seed, "jitter"), self.read_jitter_s)  # type: ignore[arg-type]
             if self.read_jitter_s > 0
             else None
         )

@@ -159,7 +159,7 @@ class MomentsFold:
         self._leaf = None
         node = moments.merge(pd.concat(frames, ignore_index=True).assign(run=run, span=span))
         stack = self._stack
-        stack.append((run, span, node.assign(run=run, span=span)))
+        stack.append((run, span, node))
         while len(stack) >= 2:
             (r1, s1, a), (r2, s2, b) = stack[-2], stack[-1]
             if s1 != s2 or r1 + s1 != r2 or r1 % (2 * s1):

@@ -27,7 +27,7 @@ from netsim import (
 )
 from netsim import trace as tracemod
 from netsim.channel import new_message
-from netsim.clock import _normal_stream, _normals
+from netsim.clock import _BLOCK, _normals
 from netsim.faults import Window
 from netsim.lab.demo import build_demo, random_geometric_points, random_geometric_topology
 from netsim.trace import CAUSES, LOST_AS, SCHEMAS, Table
@@ -207,10 +207,12 @@ def test_read_closures_read_what_the_method_reads(
     assert [fast.read(t) for t in later] == [Clock.read(slow, t) for t in later]
 
 
-def test_the_chained_jitter_stream_is_the_generator_stream() -> None:
+def test_the_chained_normal_stream_is_its_blocks_in_order() -> None:
+    """The jitter and drift streams: standard normals × std, block after block, to the bit."""
+    gen = np.random.default_rng(2)
+    blocks = [(gen.standard_normal(_BLOCK) * 1e-6).tolist() for _ in range(1000 // _BLOCK + 1)]
     a = _normals(np.random.default_rng(2), 1e-6)
-    b = _normal_stream(np.random.default_rng(2), 1e-6)
-    assert list(itertools.islice(a, 1000)) == list(itertools.islice(b, 1000))
+    assert list(itertools.islice(a, 1000)) == list(itertools.chain.from_iterable(blocks))[:1000]
 
 
 def test_random_geometric_points_are_the_demo_topology() -> None:

@@ -33,6 +33,16 @@ DES = {
 }
 
 
+def crashed_line(duration_s: float, iterations: int) -> dict:
+    """A 4-node line (reference 0) whose node 2 crashes at 3 s for ``duration_s``."""
+    return {
+        "network": {"nodes": 4, "references": [0]},
+        "topology": {"kind": "static", "edges": [[0, 1], [1, 2], [2, 3]]},
+        "estimator": {"iterations": iterations},
+        "faults": [{"kind": "crash", "nodes": [2], "at_s": 3.0, "duration_s": duration_s}],
+    }
+
+
 def same_stats(full: pd.DataFrame, summed: pd.DataFrame) -> None:
     """error_stats from rows (``full``) and from moments (``summed``) agree (see the module doc)."""
     keys = ["quantity", "node", "k"]
@@ -210,13 +220,7 @@ def test_a_report_without_theory_says_why_and_does_not_claim_it(tmp_path) -> Non
 
 def test_fast_moments_skip_a_crashed_node_like_full_rows() -> None:
     """A crash's NaN estimates are not samples: the sums count what full rows count (n = non-NaN)."""
-    crash = [{"kind": "crash", "nodes": [2], "at_s": 3.0, "duration_s": 4.0}]
-    spec = {
-        "network": {"nodes": 4, "references": [0]},
-        "topology": {"kind": "static", "edges": [[0, 1], [1, 2], [2, 3]]},
-        "estimator": {"iterations": 12},
-        "faults": crash,
-    }
+    spec = crashed_line(duration_s=4.0, iterations=12)
     full = run(load_scenario(spec), runs=9, seed=1, batch_runs=4)
     summed = run(load_scenario({**spec, "record": {"estimates": "moments"}}), runs=9, seed=1, batch_runs=4)
     assert full.estimates["error"].isna().any()  # the node is down for some k
@@ -238,14 +242,7 @@ def test_the_report_draws_recorded_nodes_only(tmp_path) -> None:
 def test_a_moments_report_with_faults_says_recovery_needs_rows(tmp_path) -> None:
     from analysis.report import write_report
 
-    crash = [{"kind": "crash", "nodes": [2], "at_s": 3.0, "duration_s": 2.0}]
-    spec = {
-        "network": {"nodes": 4, "references": [0]},
-        "topology": {"kind": "static", "edges": [[0, 1], [1, 2], [2, 3]]},
-        "estimator": {"iterations": 10},
-        "faults": crash,
-        "record": {"estimates": "moments"},
-    }
+    spec = {**crashed_line(duration_s=2.0, iterations=10), "record": {"estimates": "moments"}}
     out = Experiment(spec, runs=3).run(tmp_path / "m", quiet=True)
     text = write_report(out).path.read_text()
     assert "1 faults scheduled; their recovery times need full rows" in text

@@ -75,10 +75,8 @@ def _batch(
             if rec.mode == "moments":
                 shape = (R, len(rec.nodes))
                 est, err = shown[rows].reshape(shape), (shown - truth[q])[rows].reshape(shape)
-                fold.add(
-                    pd.DataFrame(moments.from_replicas(int(runs[0]), q, k, k * T, rec.nodes, est, err)),
-                    int(runs[0]),
-                )
+                first = int(runs[0])
+                fold.add(pd.DataFrame(moments.from_replicas(first, q, k, k * T, rec.nodes, est, err)), first)
                 continue
             table.extend(
                 {
