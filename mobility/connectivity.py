@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from mobility.positions import PositionModel
 from netsim import rng
+from netsim.topology import id_tuple, node_ids
 from netsim.validate import (
     MAX_LENGTH_M,
     MAX_TIME_S,
@@ -50,6 +51,7 @@ class Snapshot:
         self._indptr: list[np.ndarray | None] = [None] * replicas
         self._indices: list[np.ndarray | None] = [None] * replicas
         self._tuples: list[dict[int, tuple[int, ...]]] = [{} for _ in range(replicas)]
+        node_ids(n_nodes)
 
     def neighbors(self, replica: int, u: int) -> tuple[int, ...]:
         cache = self._tuples[replica]
@@ -59,7 +61,7 @@ class Snapshot:
                 self._csr(replica)
             indptr, indices = self._indptr[replica], self._indices[replica]
             assert indptr is not None and indices is not None
-            hit = cache[u] = tuple(indices[indptr[u] : indptr[u + 1]].tolist())
+            hit = cache[u] = id_tuple(indices[indptr[u] : indptr[u + 1]].tolist())
         return hit
 
     def _csr(self, replica: int) -> None:

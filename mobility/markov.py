@@ -20,7 +20,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from netsim import rng
-from netsim.topology import canonical_edges
+from netsim.topology import canonical_edges, id_tuple, node_ids
 from netsim.validate import ConfigError, check_int, check_positive, real_array, show
 
 __all__ = [
@@ -126,12 +126,13 @@ class MarkovTopology:
                 raise bad
         self._check_theorem()
         adjacency = []
+        node_ids(self._n)
         for e in self.graphs:
             nbrs: list[list[int]] = [[] for _ in range(self._n)]
             for u, v in e.tolist():
                 nbrs[u].append(v)
                 nbrs[v].append(u)
-            adjacency.append(tuple(tuple(sorted(a)) for a in nbrs))
+            adjacency.append(tuple(id_tuple(sorted(a)) for a in nbrs))
         self._adjacency = adjacency
         self._cum = np.cumsum(self.P, axis=1)
         self._cum[:, -1] = np.inf  # rounding can leave a row's last sum just below 1

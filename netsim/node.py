@@ -174,6 +174,24 @@ _FIRE = [Timer._fire]  # every timer's callback list (env.step only reads it, ca
 class Node:
     """A network node: id, clock, applications and local-time timers."""
 
+    # slots: a delivery reads _handlers, up, _read and _env of a node it has not touched for
+    # a while; in the object itself they are one cache line, not an instance dict's values
+    __slots__ = (
+        "id",
+        "clock",
+        "_read",
+        "_env",
+        "_channel",
+        "_topology",
+        "apps",
+        "_handlers",
+        "unhandled",
+        "up",
+        "rebuild",
+        "dropped_down",
+        "_timers",
+    )
+
     def __init__(
         self, node_id: int, clock: Clock, env: simpy.Environment, channel: Channel, topology: Topology
     ) -> None:

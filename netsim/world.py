@@ -10,7 +10,7 @@ import simpy
 from netsim.channel import Channel
 from netsim.clock import Clock
 from netsim.node import Application, Node
-from netsim.topology import Topology
+from netsim.topology import Topology, node_ids
 from netsim.trace import Trace
 from netsim.validate import ConfigError, check_int, check_positive
 
@@ -44,7 +44,8 @@ class World:
         self.topology = topology
         self.channel = channel if channel is not None else Channel()
         self.trace = trace if trace is not None else Trace()
-        self.nodes = tuple(Node(u, c, self.env, self.channel, topology) for u, c in enumerate(clocks))
+        ids = node_ids(len(clocks))
+        self.nodes = tuple(Node(ids[u], c, self.env, self.channel, topology) for u, c in enumerate(clocks))
         self.channel.bind(
             self.env, topology, [n._deliver for n in self.nodes], self.trace["messages"], self.run_id
         )
