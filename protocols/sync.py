@@ -140,14 +140,16 @@ class RelativeSync(Application):
     # -- sessions (initiator side) -----------------------------------------------------
     def _open_sessions(self) -> None:
         me = self.node.id
+        sessions = []
         for v in self.node.neighbors():
             if v <= me:
                 continue
             self._session_id += 1
             sid = self._session_id
-            session = self._sessions[sid] = _Session(self, sid, v)
-            session.timer = self.node.after_local(0.0, session.step)
-            session.base = session.timer.target_local_s
+            sessions.append(_Session(sid, v))
+            self._sessions[sid] = sessions[-1]
+        if sessions:
+            _Opening(self, sessions)
 
     def _close(self, sid: int) -> None:
         session = self._sessions.pop(sid)
@@ -202,27 +204,42 @@ class RelativeSync(Application):
 
 
 class _Session:
-    """One two-way session with neighbour ``v``: its complete rounds (``done``: r → T1..T4), the
-    neighbour's estimates of its last reply (``x``), and its rounds on one re-armed timer:
-    round r at base + r·spacing_s, the close at base + rounds·spacing_s (one pending timer
-    per session, and no new timer, callback or dict per round)."""
+    """One two-way session with neighbour ``v``: its complete rounds (``done``: r → T1..T4) and
+    the neighbour's estimates of its last reply (``x``)."""
 
-    __slots__ = ("app", "sid", "v", "r", "base", "timer", "done", "x")
+    __slots__ = ("sid", "v", "done", "x")
 
-    def __init__(self, app: RelativeSync, sid: int, v: int) -> None:
-        self.app, self.sid, self.v, self.r = app, sid, v, 0
-        self.base = 0.0
-        self.timer: Timer | None = None
+    def __init__(self, sid: int, v: int) -> None:
+        self.sid, self.v = sid, v
         self.done: dict[int, tuple[float, float, float, float]] = {}
         self.x: tuple[float, float] | None = None
+
+
+class _Opening:
+    """The sessions a node opened at one instant, stepped together on one re-armed timer:
+    round r of each, in opening order, at base + r·spacing_s; their closes at base +
+    rounds·spacing_s. The events come in the order one timer per session gave (those
+    timers' queue entries were consecutive, and the only entries taken between their
+    re-arms were this node's own deliveries, a delay later), from one queue entry instead
+    of one per neighbour (at 1000 nodes the queue holds ≈ 1 900 entries on average, not ≈ 9 000)."""
+
+    __slots__ = ("app", "sessions", "r", "base", "timer")
+
+    def __init__(self, app: RelativeSync, sessions: list[_Session]) -> None:
+        self.app, self.sessions, self.r = app, sessions, 0
+        self.timer: Timer | None = app.node.after_local(0.0, self.step)
+        self.base = self.timer.target_local_s
 
     def step(self) -> None:
         app, r = self.app, self.r
         if r == app.rounds:
-            self.timer = None  # no session ↔ timer cycle left for the cyclic GC
-            app._close(self.sid)
+            self.timer = None  # no opening ↔ timer cycle left for the cyclic GC
+            for session in self.sessions:
+                app._close(session.sid)
             return
         node = app.node
-        node.send(self.v, "sync_req", (self.sid, r, node.timestamp()))
+        send, timestamp = node.send, node.timestamp
+        for session in self.sessions:
+            send(session.v, "sync_req", (session.sid, r, timestamp()))
         self.r = r + 1
         self.timer.rearm(self.base + (r + 1) * app.spacing_s)  # type: ignore[union-attr]
