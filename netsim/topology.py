@@ -32,7 +32,7 @@ def node_ids(n: int) -> list[int]:
     CPython caches only the ints up to 256; past that every ``tolist()`` makes new ones.
     Neighbour tuples built from these (``id_tuple``) hold the nodes' own ids: a membership
     test or dict lookup matches by identity, and 1000 ids fill 32 KB, not one scattered
-    object per tuple entry (measured: −0.4 µs per des message at 1000 nodes)."""
+    object per tuple entry."""
     if len(_IDS) < n:
         _IDS.extend(range(len(_IDS), n))
     return _IDS

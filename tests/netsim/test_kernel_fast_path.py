@@ -293,3 +293,23 @@ def test_a_broadcast_goes_to_the_neighbours_at_send_time_whatever_container(as_a
     assert sorted(received) == expect
     rows = world.trace.to_frame("messages")
     assert list(zip(rows["t_send"], rows["dst"])) == expect
+
+
+def test_neighbour_tuples_hold_the_nodes_own_id_objects() -> None:
+    """Ids past CPython's small-int cache (256): the built-in topologies' neighbour tuples hold
+    the very int objects ``World`` numbers its nodes with (``netsim.topology.node_ids``)."""
+    from mobility.connectivity import RangeTopology
+    from mobility.waypoint import RandomWaypoint
+
+    n = 600
+    edges = [(u, u + 1) for u in range(n - 1)]
+    static = StaticTopology(n, edges)
+    world = World([Clock() for _ in range(n)], static)
+    ids = [node.id for node in world.nodes]
+    assert ids == list(range(n))
+    assert all(v is ids[v] for u in (0, 299, 300, 598) for v in static.neighbors(u, 0.0))
+    model = RandomWaypoint(n, area_m=(200.0, 200.0), speed_mps=(1.0, 2.0), pause_s=0.0, seed=1)
+    ranged = RangeTopology(model, 30.0, seed=1)
+    seen = [v for u in range(n) for v in ranged.neighbors(u, 12.5)]
+    assert len(seen) > n and all(v is ids[v] for v in seen)
+    assert sorted(set(seen)) == sorted({int(x) for e in ranged.edges(12.5) for x in e})
