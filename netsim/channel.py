@@ -8,8 +8,9 @@ the n-th of each (its delay is drawn even when it is lost). A delivery is one Si
 queue entry (a slot object, ``_Delivery``) whose callback is the receiver's handler: no
 Store, no process and no ``simpy.Event`` per message. A broadcast walks its sender's plan
 (per neighbour: link stream, handler), rebuilt when the topology's neighbour tuple
-changes; its ``messages`` rows go to the table grouped by send (``netsim.trace.Sends``):
-the send's fields once, one float per receiver.
+changes; a unicast its link's plan (kept, with the receiver tuple its row shares: no tuple
+per message for the GC to visit). The ``messages`` rows go to the table grouped by send
+(``netsim.trace.Sends``): the send's fields once, one float per receiver.
 
 Every row of the ``messages`` table carries its ``cause`` ("" delivered, ``loss``,
 ``range``, ``down``, ``blackout``, ``burst``). Faults (``netsim.faults``) reach the channel
@@ -103,6 +104,8 @@ class Channel:
         self._bursts: dict[tuple[int, int], np.random.Generator] = {}  # loss_burst draws per link
         self._faulty = False  # any fault: send takes the fault path
         self._plans: dict[int, tuple[tuple[int, ...], Any]] = {}  # src → (its neighbours, _plan)
+        # src → dst → ((dst,), ((link stream, delivery callbacks),)): a unicast's plan
+        self._unicasts: dict[int, dict[int, tuple[tuple[int, ...], Any]]] = {}
 
     def bind(
         self,
@@ -216,15 +219,18 @@ class Channel:
             links = plan[1]
             if not targets:
                 return
-        else:  # a unicast: one target, no plan
+        else:  # a unicast: one target, its plan kept per link
             dst = message.dst
             if dst not in self._topology.neighbors(src, now):
                 self._lost_range(message, now)
                 return
-            out = self._out.get(src)
-            link = out.get(dst) if out is not None else None
-            targets = (dst,)
-            links = ((link or self.link(src, dst), self._callbacks[dst]),)
+            unicasts = self._unicasts.get(src)
+            if unicasts is None:
+                unicasts = self._unicasts[src] = {}
+            plan = unicasts.get(dst)
+            if plan is None:
+                plan = unicasts[dst] = ((dst,), ((self.link(src, dst), self._callbacks[dst]),))
+            targets, links = plan
         sends = self._sends
         rows = sends.rows
         record, queue, eid = rows.append, env._queue, env._eid
