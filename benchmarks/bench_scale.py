@@ -8,7 +8,8 @@ and the peak memory of a 10⁵-run ``moments`` study.
   10 % loss) with the area grown as 500 m·√(n/50) (same density; the border leaves 50 nodes a
   mean degree of ≈ 15 against ≈ 19 at 1000 — at a matched 18.6, in a 430 m square, 50 nodes
   deliver the same messages per second within 2 %), 8 iterations (80 s), message trace on;
-  delivered messages per CPU second, best of 3 with the sizes interleaved.
+  delivered messages per CPU second of one run, each in a fresh process after an untimed 50-node
+  run (imports, first calls), best of 3 with the sizes interleaved.
 * moments: ``paper-rwp100`` with record.estimates = "moments", topology off, 10⁵ runs of
   20 iterations (the paper's 200 would take ≈ 10× the time; the moments' size is per k, so
   the peak grows by ≈ 10× the moments table, a few MB) through ``Experiment`` (serial,
@@ -52,31 +53,49 @@ def fast_rate(n: int) -> tuple[float, float]:
     return n * ITERATIONS / best, 2 * float(res.topology.n_edges.mean()) / n
 
 
+def _des_spec(n: int):
+    side = 500.0 * math.sqrt(n / 50)
+    overrides = {
+        "network.nodes": n,
+        "topology.area_m": [side, side],
+        "estimator.iterations": 8,
+        "record.messages": True,
+    }
+    return load_scenario("des-rwp50", overrides=overrides)
+
+
+def _des_child(n: int, queue: mp.Queue) -> None:
+    """One timed des run on n nodes, after an untimed 50-node run (imports and first calls)."""
+    netsim.run(_des_spec(50), runs=1, seed=2, engine="des")
+    spec = _des_spec(n)
+    start = time.process_time()
+    res = netsim.run(spec, runs=1, seed=1, engine="des")
+    elapsed = time.process_time() - start
+    delivered = int((~res.messages.lost).sum())
+    queue.put((delivered / elapsed, delivered, 2 * float(res.topology.n_edges.mean()) / n))
+
+
+def _in_child(target, *args):
+    """``target(*args, queue)`` in a fresh spawned process; what it put on the queue."""
+    ctx = mp.get_context("spawn")
+    queue: mp.Queue = ctx.Queue()
+    proc = ctx.Process(target=target, args=(*args, queue))
+    proc.start()
+    result = queue.get()
+    proc.join()
+    return result
+
+
 def des_rates() -> dict[int, tuple[float, int, float]]:
-    """{n: (delivered messages per CPU second, delivered, mean degree)} of one des run per size, best of
-    ``DES_REPEATS`` with the sizes interleaved (the machine is shared: paired figures)."""
-    specs = {}
-    for n in DES_SIZES:
-        side = 500.0 * math.sqrt(n / 50)
-        overrides = {
-            "network.nodes": n,
-            "topology.area_m": [side, side],
-            "estimator.iterations": 8,
-            "record.messages": True,
-        }
-        specs[n] = load_scenario("des-rwp50", overrides=overrides)
-    best = dict.fromkeys(DES_SIZES, 0.0)
-    delivered = dict.fromkeys(DES_SIZES, 0)
-    degree = dict.fromkeys(DES_SIZES, 0.0)
+    """{n: (delivered messages per CPU second, delivered, mean degree)}: best of ``DES_REPEATS``
+    runs per size, each in a fresh process, the sizes interleaved (the machine is shared)."""
+    best: dict[int, tuple[float, int, float]] = {}
     for _ in range(DES_REPEATS):
         for n in DES_SIZES:
-            start = time.process_time()
-            res = netsim.run(specs[n], runs=1, seed=1, engine="des")
-            elapsed = time.process_time() - start
-            delivered[n] = int((~res.messages.lost).sum())
-            degree[n] = 2 * float(res.topology.n_edges.mean()) / n
-            best[n] = max(best[n], delivered[n] / elapsed)
-    return {n: (best[n], delivered[n], degree[n]) for n in DES_SIZES}
+            rate = _in_child(_des_child, n)
+            if n not in best or rate[0] > best[n][0]:
+                best[n] = rate
+    return best
 
 
 def _moments_study(out: str, queue: mp.Queue) -> None:
@@ -103,14 +122,8 @@ def _moments_study(out: str, queue: mp.Queue) -> None:
 
 def moments_peak() -> tuple[int, float, int, int]:
     """(peak RSS bytes, wall s, Parquet bytes, runs per statistic) of the 10⁵-run moments study."""
-    ctx = mp.get_context("spawn")
-    queue: mp.Queue = ctx.Queue()
     with tempfile.TemporaryDirectory() as out:
-        proc = ctx.Process(target=_moments_study, args=(out, queue))
-        proc.start()
-        result = queue.get()
-        proc.join()
-    return result
+        return _in_child(_moments_study, out)
 
 
 def main() -> None:

@@ -6,8 +6,10 @@ any test can ask for the ``clocknet_scenario`` fixture: a function
 iterations=30, runs=None)`` returning a loaded ``Scenario`` cut down to run in about a
 second — at most ``nodes`` nodes (a mobile network in a rectangle keeps its density: the
 area shrinks with the node count), at most ``iterations`` iterations, few runs (fast:
-min(runs, 50); des: 1), ``run.seed = seed`` — with ``overrides`` (dotted fields) applied
-last. ``small_scenario`` is the same function for use outside pytest.
+min(runs, 50); des: 1), ``run.seed = seed``; faults keep their place in the run (their times
+scale with its length, a region with the area; a fault keeps the nodes that remain and is
+dropped if none does) — with ``overrides`` (dotted fields) applied last. ``small_scenario``
+is the same function for use outside pytest.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ def small_scenario(
     base = load_scenario(source if not isinstance(source, Path) else str(source))
     spec = base.to_dict()
     n = base.n_nodes
+    before_s = _duration_s(spec)
+    scale = 1.0
     if n > nodes:
         smaller = topologies.shrink(spec["topology"], n, nodes)
         if smaller is not None:
@@ -49,6 +53,7 @@ def small_scenario(
             net["nodes"] = nodes
             net["references"] = [r for r in net["references"] if r < nodes] or [0]
             net["skew_ppm"], net["offset_s"] = _cut(net["skew_ppm"], nodes), _cut(net["offset_s"], nodes)
+            scale = float(smaller["area_m"][0]) / float(spec["topology"]["area_m"][0])
             spec["topology"] = smaller
             spec["report"]["nodes"] = [u for u in spec["report"]["nodes"] if u < nodes]
     spec["estimator"]["iterations"] = min(int(spec["estimator"]["iterations"]), iterations)
@@ -56,12 +61,39 @@ def small_scenario(
         spec["run"]["duration_s"] = min(
             spec["run"]["duration_s"], iterations * spec["estimator"]["iteration_s"]
         )
+    if spec.get("faults"):
+        spec["faults"] = _faults(spec["faults"], min(n, nodes), _duration_s(spec) / before_s, scale)
     default_runs = min(int(spec["run"]["runs"]), 50) if spec["run"]["engine"] == "fast" else 1
     spec["run"]["runs"] = default_runs if runs is None else runs
     spec["run"]["seed"] = seed
     for key, value in (overrides or {}).items():
         spec = set_field(spec, key, value)
     return load_scenario(spec, seed=seed)
+
+
+def _duration_s(spec: Mapping[str, Any]) -> float:
+    est = spec["estimator"]
+    return float(spec["run"].get("duration_s", int(est["iterations"]) * float(est["iteration_s"])))
+
+
+def _faults(faults: list[Any], n: int, time_scale: float, length_scale: float) -> list[Any]:
+    """The fault entries for the cut-down run: at the same fraction of the run (at_s, duration_s
+    × ``time_scale``), a region scaled with the area, only the nodes that remain; an entry left
+    with no node is dropped."""
+    out = []
+    for fault in faults:
+        fault = dict(fault)
+        fault["at_s"] = float(fault["at_s"]) * time_scale
+        if fault.get("duration_s") is not None:
+            fault["duration_s"] = float(fault["duration_s"]) * time_scale
+        if "region_m" in fault:
+            fault["region_m"] = [float(x) * length_scale for x in fault["region_m"]]
+        if "nodes" in fault:
+            fault["nodes"] = [u for u in fault["nodes"] if u < n]
+            if not fault["nodes"]:
+                continue
+        out.append(fault)
+    return out
 
 
 @pytest.fixture

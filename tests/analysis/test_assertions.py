@@ -183,3 +183,23 @@ def test_fixture_gives_small_seeded_scenarios(clocknet_scenario) -> None:
     assert not again.equals(netsim.run(small).estimates)
     kept = clocknet_scenario("paper-4node", overrides={"measurement.noise_var": 4e-4})
     assert kept.n_nodes == 4 and kept.section("measurement")["noise_var"] == 4e-4
+
+
+def test_fixture_keeps_the_faults_in_place(clocknet_scenario) -> None:
+    """faults-rwp (900 s, 30 nodes, faults at 300–700 s) cut to 150 s and 12 nodes: each fault at
+    the same fraction of the run, the blackout's corner scaled with the area, the clock step of
+    node 12 (gone) dropped — and it runs."""
+    small = clocknet_scenario("faults-rwp")
+    assert small.section("run")["duration_s"] == 150.0
+    faults = small.to_dict()["faults"]
+    region = faults[1].pop("region_m")
+    assert faults == [
+        {"kind": "crash", "nodes": [0], "at_s": 50.0, "duration_s": 20.0},
+        {"kind": "blackout", "at_s": 80.0, "duration_s": 10.0},
+        {"kind": "frequency_step", "nodes": [7], "ppm": 5.0, "at_s": 100.0},
+    ]
+    assert region == pytest.approx(
+        [0.0, 0.0, 200.0 * math.sqrt(12 / 30), 200.0 * math.sqrt(12 / 30)], rel=1e-12
+    )
+    res = netsim.run(small)
+    assert res.faults.kind.tolist() == ["crash", "blackout", "frequency_step"]
