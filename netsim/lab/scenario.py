@@ -377,6 +377,7 @@ class Scenario:
     def from_dict(cls, spec: Mapping[str, Any], seed: int | np.random.SeedSequence = 0) -> Scenario:
         """Validate ``spec``; ``seed`` draws the true clocks given as distributions."""
         merged = _merge(spec)
+        topologies.anchor_path(merged["topology"])
         net = merged["network"]
         n = check_int("network.nodes", net["nodes"], minimum=1)
         if n > MAX_NODES:
@@ -649,6 +650,8 @@ def load_scenario(
                         f"scenario file {clip(path)} {'is not a file' if exists else 'does not exist'}"
                     )
                 spec = _read_toml(path, str(path))
+                if isinstance(spec.get("topology"), dict):
+                    topologies.anchor_path(spec["topology"], path.parent)
             else:
                 raise ConfigError(f"unknown scenario {show(str(source))}{suggest(source, names)}")
     else:

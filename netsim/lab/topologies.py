@@ -18,6 +18,7 @@ failure_p, snapshot_s; every replica follows the file, link failures differ).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -223,6 +224,20 @@ def trace_file(top: Mapping[str, Any]) -> tuple[Path, str]:
             (c for c in (Path(f"{path}.movements"), Path(f"{path}.movements.gz")) if c.is_file()), target
         )
     return target, fmt
+
+
+def anchor_path(top: dict[str, Any], base: Path | None = None) -> None:
+    """Make a trace table's relative ``path`` absolute, in place: against ``base`` (a scenario
+    file's folder) if the file is there, else against the current directory if it is there —
+    so a results folder names the file it read wherever it is read from."""
+    path = top.get("path")
+    if top.get("kind") != "trace" or not isinstance(path, str) or not path or Path(path).is_absolute():
+        return
+    for folder in (base, Path.cwd()) if base is not None else (Path.cwd(),):
+        near = folder / path
+        if any(Path(f"{near}{end}").is_file() for end in ("", ".movements", ".movements.gz")):
+            top["path"] = os.path.abspath(near)
+            return  # a file found nowhere keeps the path as written (its error names it so)
 
 
 def load_trace(top: Mapping[str, Any]) -> Any:

@@ -239,3 +239,34 @@ def test_an_edited_trace_file_is_another_experiment(tmp_path: Path) -> None:
             point_scenario(store.Folder.open(out), 0)  # what the report and readers load
         edited.write_text(original)
     assert point_scenario(store.Folder.open(out), 0).n_nodes == 6
+
+
+def test_a_relative_trace_path_is_the_scenario_files_neighbour_and_the_folder_reads_anywhere(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """path = "walk.tcl" in exp/walk.toml: run from the parent folder, the file beside the TOML
+    is read; the results folder names it absolutely, so its scenario loads from anywhere."""
+    from netsim import store
+    from netsim.lab.experiment import point_scenario
+
+    exp = tmp_path / "exp"
+    exp.mkdir()
+    write_trace(exp, "ns2")
+    (exp / "walk.toml").write_text(
+        '[network]\nnodes = 6\n[topology]\nkind = "trace"\npath = "walk.tcl"\nrange_m = 90.0\n'
+        "[estimator]\niterations = 5\n"
+    )
+    monkeypatch.chdir(tmp_path)
+    loaded = netsim.load_scenario("exp/walk.toml")
+    assert loaded.section("topology")["path"] == str(exp / "walk.tcl")
+    assert main(["run", "exp/walk.toml", "--out", "out", "--runs", "1", "--quiet"]) == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert point_scenario(store.Folder.open(tmp_path / "out"), 0).section("topology")["path"] == str(
+        exp / "walk.tcl"
+    )
+    monkeypatch.chdir(exp)  # a path relative to the current folder still works where the file is
+    assert netsim.load_scenario(
+        spec({"kind": "trace", "path": "walk.tcl", "range_m": 90.0}, nodes=6)
+    ).section("topology")["path"] == str(exp / "walk.tcl")
