@@ -51,7 +51,6 @@ class Snapshot:
         self._indptr: list[np.ndarray | None] = [None] * replicas
         self._indices: list[np.ndarray | None] = [None] * replicas
         self._tuples: list[dict[int, tuple[int, ...]]] = [{} for _ in range(replicas)]
-        node_ids(n_nodes)
 
     def neighbors(self, replica: int, u: int) -> tuple[int, ...]:
         cache = self._tuples[replica]
@@ -59,6 +58,7 @@ class Snapshot:
         if hit is None:
             if self._indptr[replica] is None:
                 self._csr(replica)
+                node_ids(self.n_nodes)  # the shared ids, made once (not for the fast engine's edges)
             indptr, indices = self._indptr[replica], self._indices[replica]
             assert indptr is not None and indices is not None
             hit = cache[u] = id_tuple(indices[indptr[u] : indptr[u + 1]].tolist())
