@@ -176,7 +176,10 @@ class Node:
 
     # slots: a delivery reads _handlers, up, _read and _env of a node it has not touched for
     # a while; in the object itself they are one cache line, not an instance dict's values
+    # (``__dict__``: a user's own attributes still work, in a dict made only if one is set)
     __slots__ = (
+        "__dict__",
+        "__weakref__",
         "id",
         "clock",
         "_read",
@@ -235,6 +238,10 @@ class Node:
             self.unhandled += 1
 
     # -- the clock ------------------------------------------------------------
+    def local_s(self) -> float:
+        """This node's counter now, τ(t): exact (no jitter, no resolution), what timer targets are in."""
+        return self.clock.local(self._env._now)
+
     def timestamp(self) -> float:
         """Read this node's clock now (resolution and jitter included), seconds."""
         return self.clock.read(self._env._now)

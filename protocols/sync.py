@@ -218,10 +218,17 @@ class _Session:
 class _Opening:
     """The sessions a node opened at one instant, stepped together on one re-armed timer:
     round r of each, in opening order, at base + r·spacing_s; their closes at base +
-    rounds·spacing_s. The events come in the order one timer per session gave (those
-    timers' queue entries were consecutive, and the only entries taken between their
-    re-arms were this node's own deliveries, a delay later), from one queue entry instead
-    of one per neighbour (at 1000 nodes the queue holds ≈ 1 900 entries on average, not ≈ 9 000)."""
+    rounds·spacing_s. One queue entry instead of one per neighbour (at 1000 nodes the queue
+    holds ≈ 1 900 entries on average, not ≈ 9 000).
+
+    The events come in the order one timer per session gave — those timers' entries were
+    consecutive, and the only entries taken between their re-arms were this node's own
+    deliveries, a delay later — with one exception: a delivery due at exactly the instant
+    of the next round (a constant delay equal to a multiple of spacing_s) now runs before
+    the whole round, where one timer per session interleaved it with the sessions' rounds.
+
+    A forward clock step past the next round's time (the counter jumped beyond it) fires
+    that round at once and keeps the spacing from there."""
 
     __slots__ = ("app", "sessions", "r", "base", "timer")
 
@@ -242,4 +249,7 @@ class _Opening:
         for session in self.sessions:
             send(session.v, "sync_req", (session.sid, r, timestamp()))
         self.r = r + 1
+        now = node.local_s()
+        if self.base + (r + 1) * app.spacing_s < now:  # a forward step skipped the next round's time
+            self.base = now - r * app.spacing_s  # this round was now: the next one spacing_s later
         self.timer.rearm(self.base + (r + 1) * app.spacing_s)  # type: ignore[union-attr]
