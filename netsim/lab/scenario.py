@@ -377,7 +377,7 @@ class Scenario:
     def from_dict(cls, spec: Mapping[str, Any], seed: int | np.random.SeedSequence = 0) -> Scenario:
         """Validate ``spec``; ``seed`` draws the true clocks given as distributions."""
         merged = _merge(spec)
-        topologies.anchor_path(merged["topology"])
+        _anchor_paths(merged)
         net = merged["network"]
         n = check_int("network.nodes", net["nodes"], minimum=1)
         if n > MAX_NODES:
@@ -618,6 +618,16 @@ def _get(node: Any, key: str | int, here: str, path: str) -> Any:
     return node.get(key)
 
 
+def _anchor_paths(spec: dict[str, Any], base: Path | None = None) -> None:
+    """The trace paths of ``spec`` (its topology and a sweep over topology.path) made absolute
+    where their files are (``topologies.anchored``: beside ``base``, else in the current folder)."""
+    if isinstance(spec.get("topology"), dict):
+        topologies.anchor_path(spec["topology"], base)
+    sweep = spec.get("sweep")
+    if isinstance(sweep, dict) and isinstance(sweep.get("topology.path"), list):
+        sweep["topology.path"] = [topologies.anchored(p, base) for p in sweep["topology.path"]]
+
+
 def load_scenario(
     source: Scenario | Mapping[str, Any] | str | Path,
     *,
@@ -650,8 +660,7 @@ def load_scenario(
                         f"scenario file {clip(path)} {'is not a file' if exists else 'does not exist'}"
                     )
                 spec = _read_toml(path, str(path))
-                if isinstance(spec.get("topology"), dict):
-                    topologies.anchor_path(spec["topology"], path.parent)
+                _anchor_paths(spec, path.parent)
             else:
                 raise ConfigError(f"unknown scenario {show(str(source))}{suggest(source, names)}")
     else:

@@ -227,17 +227,23 @@ def trace_file(top: Mapping[str, Any]) -> tuple[Path, str]:
 
 
 def anchor_path(top: dict[str, Any], base: Path | None = None) -> None:
-    """Make a trace table's relative ``path`` absolute, in place: against ``base`` (a scenario
-    file's folder) if the file is there, else against the current directory if it is there —
-    so a results folder names the file it read wherever it is read from."""
-    path = top.get("path")
-    if top.get("kind") != "trace" or not isinstance(path, str) or not path or Path(path).is_absolute():
-        return
+    """Make a trace table's relative ``path`` absolute, in place (``anchored``)."""
+    if top.get("kind") == "trace":
+        top["path"] = anchored(top.get("path"), base)
+
+
+def anchored(path: Any, base: Path | None = None) -> Any:
+    """A relative trace path made absolute: against ``base`` (a scenario file's folder) if the
+    file is there, else against the current directory if it is there — so a results folder
+    names the file it read wherever it is read from. Anything else is returned as it is (a
+    file found nowhere keeps its spelling, and the error names it so)."""
+    if not isinstance(path, str) or not path or Path(path).is_absolute():
+        return path
     for folder in (base, Path.cwd()) if base is not None else (Path.cwd(),):
         near = folder / path
         if any(Path(f"{near}{end}").is_file() for end in ("", ".movements", ".movements.gz")):
-            top["path"] = os.path.abspath(near)
-            return  # a file found nowhere keeps the path as written (its error names it so)
+            return os.path.abspath(near)
+    return path
 
 
 def load_trace(top: Mapping[str, Any]) -> Any:

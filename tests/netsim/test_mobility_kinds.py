@@ -270,3 +270,29 @@ def test_a_relative_trace_path_is_the_scenario_files_neighbour_and_the_folder_re
     assert netsim.load_scenario(
         spec({"kind": "trace", "path": "walk.tcl", "range_m": 90.0}, nodes=6)
     ).section("topology")["path"] == str(exp / "walk.tcl")
+
+
+def test_a_sweep_over_relative_trace_paths_is_anchored_like_the_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """[sweep] topology.path = ["walk.tcl", "walk2.tcl"] beside exp/sweep.toml: run from the parent,
+    then the folder's points load from a third folder."""
+    from netsim import store
+    from netsim.lab.experiment import point_scenario
+
+    exp = tmp_path / "exp"
+    exp.mkdir()
+    write_trace(exp, "ns2")
+    (exp / "walk2.tcl").write_text((exp / "walk.tcl").read_text())
+    (exp / "sweep.toml").write_text(
+        '[network]\nnodes = 6\n[topology]\nkind = "trace"\npath = "walk.tcl"\nrange_m = 90.0\n'
+        '[estimator]\niterations = 5\n[sweep]\n"topology.path" = ["walk.tcl", "walk2.tcl"]\n'
+    )
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "exp/sweep.toml", "--out", "out", "--runs", "1", "--quiet"]) == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    folder = store.Folder.open(tmp_path / "out")
+    paths = [point_scenario(folder, i).section("topology")["path"] for i in (0, 1)]
+    assert paths == [str(exp / "walk.tcl"), str(exp / "walk2.tcl")]
