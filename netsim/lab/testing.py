@@ -20,6 +20,8 @@ from typing import Any
 
 import pytest
 
+from netsim.validate import MAX_SKEW_PPM
+
 __all__ = ["small_scenario", "clocknet_scenario"]
 
 
@@ -78,14 +80,16 @@ def _duration_s(spec: Mapping[str, Any]) -> float:
 
 def _faults(faults: list[Any], n: int, time_scale: float, length_scale: float) -> list[Any]:
     """The fault entries for the cut-down run: at the same fraction of the run (at_s, duration_s
-    × ``time_scale``), a region scaled with the area, only the nodes that remain; an entry left
-    with no node is dropped."""
+    and a slew's span × ``time_scale``), a region scaled with the area, only the nodes that
+    remain; an entry left with no node is dropped."""
     out = []
     for fault in faults:
         fault = dict(fault)
         fault["at_s"] = float(fault["at_s"]) * time_scale
         if fault.get("duration_s") is not None:
             fault["duration_s"] = float(fault["duration_s"]) * time_scale
+        if fault.get("slew_ppm") is not None:  # the slew's span shrinks with the run, its offset stays
+            fault["slew_ppm"] = min(float(fault["slew_ppm"]) / time_scale, MAX_SKEW_PPM)
         if "region_m" in fault:
             fault["region_m"] = [float(x) * length_scale for x in fault["region_m"]]
         if "nodes" in fault:

@@ -203,3 +203,17 @@ def test_fixture_keeps_the_faults_in_place(clocknet_scenario) -> None:
     )
     res = netsim.run(small)
     assert res.faults.kind.tolist() == ["crash", "blackout", "frequency_step"]
+
+
+def test_fixture_shrinks_a_slew_with_the_run(clocknet_scenario) -> None:
+    """Two 10 ms slews at 100 ppm (100 s each) at 100 s and 300 s of a 600 s run: cut to 300 s
+    they start at 50 s and 150 s and absorb at 200 ppm in 50 s — still apart, as in the file."""
+    spec = netsim.load_scenario("des-rwp50").to_dict()
+    step = {"kind": "clock_step", "nodes": [3], "offset_s": 0.01, "slew_ppm": 100.0}
+    spec["faults"] = [{**step, "at_s": 100.0}, {**step, "at_s": 300.0}]
+    small = clocknet_scenario(spec)
+    assert small.duration_s == 300.0
+    assert small.to_dict()["faults"] == [
+        {**step, "slew_ppm": 200.0, "at_s": 50.0},
+        {**step, "slew_ppm": 200.0, "at_s": 150.0},
+    ]
