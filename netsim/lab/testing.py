@@ -4,12 +4,13 @@ Installed with clocknet as the pytest plugin ``clocknet`` (entry point ``pytest1
 any test can ask for the ``clocknet_scenario`` fixture: a function
 ``clocknet_scenario(source="paper-4node", *, seed=0, overrides=None, nodes=12,
 iterations=30, runs=None)`` returning a loaded ``Scenario`` cut down to run in about a
-second — at most ``nodes`` nodes (a mobile network in a rectangle keeps its density: the
-area shrinks with the node count), at most ``iterations`` iterations, few runs (fast:
-min(runs, 50); des: 1), ``run.seed = seed``; faults keep their place in the run (their times
-scale with its length, a region with the area; a fault keeps the nodes that remain and is
-dropped if none does) — with ``overrides`` (dotted fields) applied last. ``small_scenario``
-is the same function for use outside pytest.
+second — a mobile network in a rectangle cut to at most ``nodes`` nodes at its density (the
+area shrinks with the node count; static, Markov and trace graphs keep theirs), at most
+``iterations`` iterations, few runs (fast: min(runs, 50); des: 1), ``run.seed = seed``;
+faults keep their place in the run (their times and a slew's span scale with its length, a
+region with the area; a fault keeps the nodes that remain and is dropped if none does) —
+with ``overrides`` (dotted fields) applied last. ``small_scenario`` is the same function
+for use outside pytest.
 """
 
 from __future__ import annotations
