@@ -48,7 +48,7 @@ def small_scenario(
     spec = base.to_dict()
     n = base.n_nodes
     before_s = _duration_s(spec)
-    scale = 1.0
+    scale, kept = 1.0, n  # the area's linear scale, the nodes kept
     if n > nodes:
         smaller = topologies.shrink(spec["topology"], n, nodes)
         if smaller is not None:
@@ -56,7 +56,7 @@ def small_scenario(
             net["nodes"] = nodes
             net["references"] = [r for r in net["references"] if r < nodes] or [0]
             net["skew_ppm"], net["offset_s"] = _cut(net["skew_ppm"], nodes), _cut(net["offset_s"], nodes)
-            scale = float(smaller["area_m"][0]) / float(spec["topology"]["area_m"][0])
+            scale, kept = float(smaller["area_m"][0]) / float(spec["topology"]["area_m"][0]), nodes
             spec["topology"] = smaller
             spec["report"]["nodes"] = [u for u in spec["report"]["nodes"] if u < nodes]
     spec["estimator"]["iterations"] = min(int(spec["estimator"]["iterations"]), iterations)
@@ -65,7 +65,7 @@ def small_scenario(
             spec["run"]["duration_s"], iterations * spec["estimator"]["iteration_s"]
         )
     if spec.get("faults"):
-        spec["faults"] = _faults(spec["faults"], min(n, nodes), _duration_s(spec) / before_s, scale)
+        spec["faults"] = _faults(spec["faults"], kept, _duration_s(spec) / before_s, scale)
     default_runs = min(int(spec["run"]["runs"]), 50) if spec["run"]["engine"] == "fast" else 1
     spec["run"]["runs"] = default_runs if runs is None else runs
     spec["run"]["seed"] = seed
@@ -81,16 +81,21 @@ def _duration_s(spec: Mapping[str, Any]) -> float:
 
 def _faults(faults: list[Any], n: int, time_scale: float, length_scale: float) -> list[Any]:
     """The fault entries for the cut-down run: at the same fraction of the run (at_s, duration_s
-    and a slew's span × ``time_scale``), a region scaled with the area, only the nodes that
-    remain; an entry left with no node is dropped."""
+    and a slew's span × ``time_scale``: its rate ÷ ``time_scale``, or, past ±MAX_SKEW_PPM, that
+    rate and a smaller offset), a region scaled with the area, only the ``n`` nodes that remain;
+    an entry left with no node is dropped."""
     out = []
     for fault in faults:
         fault = dict(fault)
         fault["at_s"] = float(fault["at_s"]) * time_scale
         if fault.get("duration_s") is not None:
             fault["duration_s"] = float(fault["duration_s"]) * time_scale
-        if fault.get("slew_ppm") is not None:  # the slew's span shrinks with the run, its offset stays
-            fault["slew_ppm"] = min(float(fault["slew_ppm"]) / time_scale, MAX_SKEW_PPM)
+        if fault.get("slew_ppm") is not None:  # the slew's span shrinks with the run: a faster slew
+            rate = float(fault["slew_ppm"]) / time_scale
+            if rate > MAX_SKEW_PPM:  # past the skew rule: the largest rate, and a smaller offset
+                fault["offset_s"] = float(fault["offset_s"]) * MAX_SKEW_PPM / rate
+                rate = MAX_SKEW_PPM
+            fault["slew_ppm"] = rate
         if "region_m" in fault:
             fault["region_m"] = [float(x) * length_scale for x in fault["region_m"]]
         if "nodes" in fault:

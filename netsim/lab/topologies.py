@@ -235,8 +235,11 @@ def anchor_path(top: dict[str, Any], base: Path | None = None) -> None:
 def anchored(path: Any, base: Path | None = None) -> Any:
     """A relative trace path made absolute: against ``base`` (a scenario file's folder) if the
     file is there, else against the current directory if it is there — so a results folder
-    names the file it read wherever it is read from. Anything else is returned as it is (a
-    file found nowhere keeps its spelling, and the error names it so)."""
+    names the file it read wherever it is read from. A ``Path`` becomes its string; anything
+    else is returned as it is (a file found nowhere keeps its spelling, and the error names
+    it so)."""
+    if isinstance(path, os.PathLike):
+        path = os.fspath(path)
     if not isinstance(path, str) or not path or Path(path).is_absolute():
         return path
     for folder in (base, Path.cwd()) if base is not None else (Path.cwd(),):

@@ -217,3 +217,36 @@ def test_fixture_shrinks_a_slew_with_the_run(clocknet_scenario) -> None:
         {**step, "slew_ppm": 200.0, "at_s": 50.0},
         {**step, "slew_ppm": 200.0, "at_s": 150.0},
     ]
+
+
+def test_fixture_keeps_the_faults_of_a_graph_it_does_not_cut(clocknet_scenario) -> None:
+    """A static 20-node chain keeps its 20 nodes, so its faults keep theirs (15, 17), at the same
+    fraction of the run."""
+    spec = {
+        "network": {"nodes": 20, "references": [0]},
+        "topology": {"kind": "static", "edges": [[u, u + 1] for u in range(19)]},
+        "estimator": {"iterations": 100},
+        "faults": [
+            {"kind": "crash", "nodes": [15], "at_s": 50.0, "duration_s": 10.0},
+            {"kind": "clock_step", "nodes": [3, 17], "offset_s": 0.01, "at_s": 70.0},
+        ],
+    }
+    small = clocknet_scenario(spec)
+    assert small.n_nodes == 20
+    assert small.to_dict()["faults"] == [
+        {"kind": "crash", "nodes": [15], "at_s": 15.0, "duration_s": 3.0},
+        {"kind": "clock_step", "nodes": [3, 17], "offset_s": 0.01, "at_s": 21.0},
+    ]
+
+
+def test_fixture_caps_a_slew_at_the_skew_rule_with_a_smaller_offset(clocknet_scenario) -> None:
+    """5 s slews at 50 000 ppm (100 s each) in an 1800 s run cut to 300 s: the rate would be
+    300 000 ppm, past ±MAX_SKEW_PPM = 100 000; at that rate the offset shrinks to 5/3 s, so the
+    span is still 100 s / 6 and the two slews stay apart."""
+    spec = netsim.load_scenario("des-rwp50", overrides={"estimator.iterations": 180}).to_dict()
+    step = {"kind": "clock_step", "nodes": [1], "offset_s": 5.0, "slew_ppm": 50_000.0}
+    spec["faults"] = [{**step, "at_s": 100.0}, {**step, "at_s": 250.0}]
+    faults = clocknet_scenario(spec).to_dict()["faults"]
+    assert [f["slew_ppm"] for f in faults] == [100_000.0, 100_000.0]
+    assert [f["offset_s"] for f in faults] == pytest.approx([5.0 / 3, 5.0 / 3], rel=1e-12)
+    assert [f["at_s"] for f in faults] == pytest.approx([100.0 / 6, 250.0 / 6], rel=1e-12)

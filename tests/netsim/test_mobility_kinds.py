@@ -266,6 +266,8 @@ def test_a_relative_trace_path_is_the_scenario_files_neighbour_and_the_folder_re
     assert point_scenario(store.Folder.open(tmp_path / "out"), 0).section("topology")["path"] == str(
         exp / "walk.tcl"
     )
+    as_path = spec({"kind": "trace", "path": exp / "walk.tcl", "range_m": 90.0}, nodes=6)  # a Path
+    assert netsim.load_scenario(as_path).section("topology")["path"] == str(exp / "walk.tcl")
     monkeypatch.chdir(exp)  # a path relative to the current folder still works where the file is
     assert netsim.load_scenario(
         spec({"kind": "trace", "path": "walk.tcl", "range_m": 90.0}, nodes=6)
