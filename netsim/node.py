@@ -281,7 +281,7 @@ class Node:
     def _check_target(self, tau_s: float) -> float:
         """``tau_s``, refused if not finite or in the past of this node's clock."""
         tau = check_finite("tau_s", tau_s)
-        now_local = self.clock.local(self._env.now)
+        now_local = self.local_s()
         if tau < now_local:
             raise ConfigError(f"tau_s = {tau} is in the past of node {self.id}'s clock (now {now_local})")
         return tau
@@ -301,7 +301,7 @@ class Node:
         ``delta_s`` is 0 (now) or at least ``ULPS`` ulps of the current reading.
         """
         delta = check_nonnegative("delta_s", delta_s)
-        now_local = self.clock.local(self._env.now)
+        now_local = self.local_s()
         self._check_period("delta_s", delta, now_local)
         timer = Timer(self, callback, now_local + delta, None)
         self._schedule(timer)
@@ -318,7 +318,7 @@ class Node:
         if later): below that the targets would stop advancing.
         """
         period = check_positive("period_s", period_s)
-        now_local = self.clock.local(self._env.now)
+        now_local = self.local_s()
         first = now_local + period if first_local_s is None else check_finite("first_local_s", first_local_s)
         self._check_period("period_s", period, max(abs(now_local), abs(first)))
         if first < now_local:

@@ -146,8 +146,8 @@ class RelativeSync(Application):
                 continue
             self._session_id += 1
             sid = self._session_id
-            sessions.append(_Session(sid, v))
-            self._sessions[sid] = sessions[-1]
+            session = self._sessions[sid] = _Session(sid, v)
+            sessions.append(session)
         if sessions:
             _Opening(self, sessions)
 

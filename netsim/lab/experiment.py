@@ -305,8 +305,7 @@ class Experiment:
         )
         _grid_points(grid or {})  # reject non-list axes before copying them
         self.grid = {**base.spec["sweep"], **{k: list(v) for k, v in (grid or {}).items()}}
-        if "topology.path" in self.grid:  # a trace file named relative to here: stored absolute
-            self.grid["topology.path"] = [topologies.anchored(p) for p in self.grid["topology.path"]]
+        topologies.anchor_sweep(self.grid)  # a trace file named relative to here: stored absolute
         for field in self.grid:
             if field.split(".")[0] in ("run", "sweep"):
                 raise ConfigError(f"cannot sweep {field}: runs, seed and engine belong to the experiment")

@@ -623,9 +623,8 @@ def _anchor_paths(spec: dict[str, Any], base: Path | None = None) -> None:
     where their files are (``topologies.anchored``: beside ``base``, else in the current folder)."""
     if isinstance(spec.get("topology"), dict):
         topologies.anchor_path(spec["topology"], base)
-    sweep = spec.get("sweep")
-    if isinstance(sweep, dict) and isinstance(sweep.get("topology.path"), list):
-        sweep["topology.path"] = [topologies.anchored(p, base) for p in sweep["topology.path"]]
+    if isinstance(spec.get("sweep"), dict):
+        topologies.anchor_sweep(spec["sweep"], base)
 
 
 def load_scenario(

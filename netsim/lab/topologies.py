@@ -232,6 +232,12 @@ def anchor_path(top: dict[str, Any], base: Path | None = None) -> None:
         top["path"] = anchored(top.get("path"), base)
 
 
+def anchor_sweep(sweep: dict[str, Any], base: Path | None = None) -> None:
+    """A sweep's (or grid's) ``topology.path`` values made absolute, in place (``anchored``)."""
+    if isinstance(sweep.get("topology.path"), list):
+        sweep["topology.path"] = [anchored(p, base) for p in sweep["topology.path"]]
+
+
 def anchored(path: Any, base: Path | None = None) -> Any:
     """A relative trace path made absolute: against ``base`` (a scenario file's folder) if the
     file is there, else against the current directory if it is there — so a results folder
