@@ -161,7 +161,11 @@ class Timer:
         if self.cancelled:
             return
         if self.period_s is not None:
-            self.target_local_s += self.period_s
+            period = self.period_s
+            self.target_local_s += period
+            behind = self.node.local_s() - self.target_local_s
+            if behind > 0:  # a forward clock step skipped targets: fire once, then keep the grid
+                self.target_local_s += (math.floor(behind / period) + 1) * period
             self.node._schedule(self)
         else:
             self.node._timers.pop(self, None)
@@ -314,6 +318,10 @@ class Node:
 
         ``first_local_s`` defaults to one period from now. Targets are accumulated
         in local time, so the global firing interval is exactly P/α on a fixed clock.
+        A forward clock step past one or more targets fires the callback once, at the
+        step, and the timer goes on at the first target after it (first + kP): the
+        periods the step skipped are skipped, as by a hardware periodic alarm — not
+        fired back to back.
         P must be at least ``ULPS`` ulps of the clock's reading (now, or at ``first_local_s``
         if later): below that the targets would stop advancing.
         """
