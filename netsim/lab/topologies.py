@@ -264,7 +264,10 @@ def load_trace(top: Mapping[str, Any]) -> Any:
     try:
         stat = target.stat()
     except OSError as exc:
-        raise ConfigError(f"topology.path: cannot read {clip(path)} ({exc.strerror})") from None
+        where = ""  # a relative path was found neither beside the scenario's file nor here
+        if not Path(path).is_absolute():
+            where = f"; looked for beside the scenario's file and in {clip(os.getcwd())}"
+        raise ConfigError(f"topology.path: cannot read {clip(path)} ({exc.strerror}{where})") from None
     key = (str(target.resolve()), fmt, stat.st_mtime_ns, stat.st_size)
     trace = _TRACES.get(key)
     if trace is None:

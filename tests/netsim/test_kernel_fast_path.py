@@ -24,12 +24,15 @@ from netsim import (
     StaticTopology,
     Trace,
     World,
+    rng,
 )
 from netsim import trace as tracemod
-from netsim.channel import new_message
+from netsim.channel import LOST, new_message
 from netsim.clock import _BLOCK, _normals
+from netsim.delay import ConstantDelay, UniformDelay
 from netsim.faults import Window
 from netsim.lab.demo import build_demo, random_geometric_points, random_geometric_topology
+from netsim.loss import GilbertElliottLoss, NoLoss
 from netsim.trace import CAUSES, LOST_AS, SCHEMAS, Table
 
 
@@ -313,3 +316,29 @@ def test_neighbour_tuples_hold_the_nodes_own_id_objects() -> None:
     seen = [v for u in range(n) for v in ranged.neighbors(u, 12.5)]
     assert len(seen) > n and all(v is ids[v] for v in seen)
     assert sorted(set(seen)) == sorted({int(x) for e in ranged.edges(12.5) for x in e})
+
+
+@pytest.mark.parametrize(
+    "loss, delay",
+    [
+        (BernoulliLoss(0.3), ExponentialDelay(0.002, 0.001)),
+        (GilbertElliottLoss(0.1, 0.3, 0.05, 0.9), UniformDelay(0.001, 0.004)),
+        (NoLoss(), ConstantDelay(0.003)),
+    ],
+)
+def test_a_link_past_its_first_block_goes_on_with_the_same_stream(loss, delay) -> None:
+    """The link keeps only its first block and draws its stream again for the rest: its first
+    300 verdicts (5 blocks of 64, the Gilbert–Elliott chain's state carried across them) are
+    those of one uninterrupted stream ``rng.generator(seed, "link", u, v)``."""
+    channel = Channel(delay, loss, seed=11)
+    gen = rng.generator(11, "link", 3, 5)
+    losses, delays = loss.blocks(gen), delay.blocks(gen)
+    plain: list[float] = []
+    for lost, d in itertools.islice(zip(losses, delays), 5):
+        plain.extend(np.where(lost, LOST, d).tolist())
+    link = channel.link(3, 5)
+    assert channel.link(3, 5) is link  # one stream per link
+    got = list(itertools.islice(link, 300))
+    assert np.array_equal(np.array(got).view(np.uint64), np.array(plain[:300]).view(np.uint64))
+    if not isinstance(loss, NoLoss):
+        assert LOST in got[64:] and any(v != LOST for v in got[64:])

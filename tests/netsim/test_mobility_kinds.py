@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -214,7 +215,10 @@ def test_cli_refuses_a_missing_trace_in_one_line(tmp_path: Path, capsys) -> None
     toml.write_text('[network]\nnodes = 3\n[topology]\nkind = "trace"\npath = "gone.tcl"\n')
     assert main(["run", str(toml), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert err == "clocknet: error: topology.path: cannot read gone.tcl (No such file or directory)\n"
+    assert err == (
+        "clocknet: error: topology.path: cannot read gone.tcl (No such file or directory; "
+        f"looked for beside the scenario's file and in {os.getcwd()})\n"
+    )
 
 
 def test_an_edited_trace_file_is_another_experiment(tmp_path: Path) -> None:
