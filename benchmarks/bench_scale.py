@@ -5,11 +5,10 @@ and the peak memory of a 10⁵-run ``moments`` study.
   noise N(0, 1e-4)) with the area grown as 69 m·√n per side (mean degree ≈ 8); 1 run,
   20 iterations, best of 2 timings per size (CPU time of this process: the machine is shared).
 * des: ``des-rwp50`` (RWP, range 150 m, 8-round two-way sync every 10 s, exponential delays,
-  10 % loss) with the area grown as 500 m·√(n/50) (same density; the border leaves 50 nodes a
-  mean degree of ≈ 15 against ≈ 19 at 1000 — at a matched 18.6, in a 430 m square, 50 nodes
-  deliver the same messages per second within 2 %), 8 iterations (80 s), message trace on;
-  delivered messages per CPU second of one run, each in a fresh process after an untimed 50-node
-  run (imports, first calls), best of 3 with the sizes interleaved.
+  10 % loss) at the same mean degree: 1000 nodes in a 500 m·√20 square (degree 19.2), 50 nodes
+  in a 425 m one (19.1; at 500 m the border leaves them 14.3), 8 iterations (80 s), message trace
+  on; delivered messages per CPU second of one run, each in a fresh process after an untimed
+  50-node run (imports, first calls), best of 3 with the sizes interleaved.
 * moments: ``paper-rwp100`` with record.estimates = "moments", topology off, 10⁵ runs of
   20 iterations (the paper's 200 would take ≈ 10× the time; the moments' size is per k, so
   the peak grows by ≈ 10× the moments table, a few MB) through ``Experiment`` (serial,
@@ -53,8 +52,11 @@ def fast_rate(n: int) -> tuple[float, float]:
     return n * ITERATIONS / best, 2 * float(res.topology.n_edges.mean()) / n
 
 
+DES_SIDE_M = {50: 425.0, 1000: 500.0 * math.sqrt(20)}  # the same mean degree, ≈ 19
+
+
 def _des_spec(n: int):
-    side = 500.0 * math.sqrt(n / 50)
+    side = DES_SIDE_M[n]
     overrides = {
         "network.nodes": n,
         "topology.area_m": [side, side],
@@ -137,7 +139,7 @@ def main() -> None:
             f"des, {n:,} nodes: {des[n]:,.0f} delivered msgs/s ({1e6 / des[n]:.1f} µs each; "
             f"{delivered:,} delivered in 80 s; mean degree {degree:.1f})"
         )
-    print(f"des: 1000 nodes ÷ 50 nodes = {des[1000] / des[50]:.2f} (target ≥ 0.8)")
+    print(f"des: 1000 nodes ÷ 50 nodes = {des[1000] / des[50]:.2f} at the same mean degree (target ≥ 0.8)")
     peak, wall, size, runs = moments_peak()
     print(
         f"moments study, paper-rwp100, {MOMENT_RUNS:,} runs × {ITERATIONS} iterations: peak RSS "

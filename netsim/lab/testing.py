@@ -8,7 +8,8 @@ second — a mobile network in a rectangle cut to at most ``nodes`` nodes at its
 area shrinks with the node count; static, Markov and trace graphs keep theirs), at most
 ``iterations`` iterations, few runs (fast: min(runs, 50); des: 1), ``run.seed = seed``;
 faults keep their place in the run (their times and a slew's span scale with its length, a
-region with the area; a fault keeps the nodes that remain and is dropped if none does) —
+region with the area; a fault keeps the nodes that remain and is dropped if none does); a
+cut that would drop every reference keeps the lowest one as node 0 (the two trade ids) —
 with ``overrides`` (dotted fields) applied last. ``small_scenario`` is the same function
 for use outside pytest.
 """
@@ -53,12 +54,18 @@ def small_scenario(
         smaller = topologies.shrink(spec["topology"], n, nodes)
         if smaller is not None:
             net = spec["network"]
+            if net["references"] and min(net["references"]) >= nodes:  # keep a reference: as node 0
+                _swap(spec, min(net["references"]), 0)
             net["nodes"] = nodes
-            net["references"] = [r for r in net["references"] if r < nodes] or [0]
+            net["references"] = [r for r in net["references"] if r < nodes]
             net["skew_ppm"], net["offset_s"] = _cut(net["skew_ppm"], nodes), _cut(net["offset_s"], nodes)
             scale, kept = float(smaller["area_m"][0]) / float(spec["topology"]["area_m"][0]), nodes
             spec["topology"] = smaller
             spec["report"]["nodes"] = [u for u in spec["report"]["nodes"] if u < nodes]
+            if "nodes" in spec["record"]:  # the recorded nodes that remain (all, if none does)
+                spec["record"]["nodes"] = [u for u in spec["record"]["nodes"] if u < nodes]
+                if not spec["record"]["nodes"]:
+                    del spec["record"]["nodes"]
     spec["estimator"]["iterations"] = min(int(spec["estimator"]["iterations"]), iterations)
     if "duration_s" in spec["run"]:
         spec["run"]["duration_s"] = min(
@@ -72,6 +79,25 @@ def small_scenario(
     for key, value in (overrides or {}).items():
         spec = set_field(spec, key, value)
     return load_scenario(spec, seed=seed)
+
+
+def _swap(spec: dict[str, Any], a: int, b: int) -> None:
+    """Nodes ``a`` and ``b`` trade ids, in place: their per-node values, reference roles, faults,
+    report and record lists (a reference the cut would drop stays one, as the lower id)."""
+
+    def swap(u: int) -> int:
+        return b if u == a else a if u == b else u
+
+    net = spec["network"]
+    net["references"] = sorted(swap(u) for u in net["references"])
+    for key in ("skew_ppm", "offset_s"):
+        if isinstance(net[key], list | tuple):
+            values = list(net[key])
+            values[a], values[b] = values[b], values[a]
+            net[key] = values
+    for table in (spec["report"], spec["record"], *spec.get("faults", ())):
+        if "nodes" in table:
+            table["nodes"] = [swap(u) for u in table["nodes"]]
 
 
 def _duration_s(spec: Mapping[str, Any]) -> float:

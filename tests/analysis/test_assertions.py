@@ -250,3 +250,25 @@ def test_fixture_caps_a_slew_at_the_skew_rule_with_a_smaller_offset(clocknet_sce
     assert [f["slew_ppm"] for f in faults] == [100_000.0, 100_000.0]
     assert [f["offset_s"] for f in faults] == pytest.approx([5.0 / 3, 5.0 / 3], rel=1e-12)
     assert [f["at_s"] for f in faults] == pytest.approx([100.0 / 6, 250.0 / 6], rel=1e-12)
+
+
+def test_fixture_keeps_a_reference_it_would_cut_as_node_0(clocknet_scenario) -> None:
+    """des-rwp50 with node 30 the reference, cut to 12 nodes: 30 and 0 trade ids, so node 0 is the
+    reference with node 30's skew, crash and recorded rows; old node 0's clock step and row (now
+    node 30's) go with the cut; the other ids stay."""
+    spec = netsim.load_scenario("des-rwp50").to_dict()
+    spec["network"]["references"] = [30]
+    spec["network"]["skew_ppm"] = [float(u) for u in range(50)]
+    spec["faults"] = [
+        {"kind": "crash", "nodes": [30], "at_s": 300.0, "duration_s": 60.0},
+        {"kind": "clock_step", "nodes": [0], "offset_s": 0.01, "at_s": 300.0},
+        {"kind": "frequency_step", "nodes": [5, 30], "ppm": 2.0, "at_s": 300.0},
+    ]
+    spec["record"]["nodes"] = [0, 5, 30]
+    small = clocknet_scenario(spec).to_dict()
+    assert small["network"]["references"] == [0]
+    assert small["network"]["skew_ppm"] == [30.0, *map(float, range(1, 12))]
+    assert [(f["kind"], f["nodes"]) for f in small["faults"]] == [("crash", [0]), ("frequency_step", [5, 0])]
+    assert sorted(small["record"]["nodes"]) == [0, 5]
+    ref = netsim.run(clocknet_scenario(spec)).estimates
+    assert ref.node.unique().tolist() == [0, 5]
