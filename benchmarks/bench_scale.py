@@ -30,8 +30,9 @@ import netsim
 from netsim.lab.scenario import load_scenario
 
 FAST_SIZES = (1000, 10_000, 100_000)
-DES_SIZES = (50, 1000)
 ITERATIONS = 20
+DES_SIDE_M = {50: 425.0, 1000: 500.0 * math.sqrt(20)}  # des sizes, each at mean degree ≈ 19
+DES_SIZES = tuple(DES_SIDE_M)
 REPEATS = 2
 DES_REPEATS = 3
 MOMENT_RUNS = 100_000
@@ -50,9 +51,6 @@ def fast_rate(n: int) -> tuple[float, float]:
         res = netsim.run(spec, runs=1, seed=1, engine="fast")
         best = min(best, time.process_time() - start)
     return n * ITERATIONS / best, 2 * float(res.topology.n_edges.mean()) / n
-
-
-DES_SIDE_M = {50: 425.0, 1000: 500.0 * math.sqrt(20)}  # the same mean degree, ≈ 19
 
 
 def _des_spec(n: int):

@@ -1,7 +1,10 @@
-"""Message loss models, instantiated once per directed link with that link's stream.
+"""Message loss models: one instance per channel, its draws per directed link.
 
 ``blocks(gen)`` yields boolean arrays (True = the message is lost), one entry per
-message sent on the link, in send order; ``stream(gen)`` yields them one by one.
+message sent on the link whose stream ``gen`` is, in send order; ``stream(gen)`` yields
+them one by one. The blocks must depend on ``gen`` alone (state in the iterator, never
+on the model): the channel may call ``blocks`` again with a fresh copy of a link's
+stream and expects the same blocks.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ class LossModel(ABC):
 
     @abstractmethod
     def blocks(self, gen: np.random.Generator) -> Iterator[np.ndarray]:
-        """Endless blocks of ``BLOCK`` loss indicators for one directed link, drawn from ``gen``."""
+        """Endless blocks of ``BLOCK`` loss indicators for one directed link, drawn from ``gen``
+        alone (a fresh copy of ``gen`` gives the same blocks)."""
 
     def stream(self, gen: np.random.Generator) -> Iterator[bool]:
         """The indicators of ``blocks(gen)`` one at a time."""

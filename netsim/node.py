@@ -161,12 +161,16 @@ class Timer:
         if self.cancelled:
             return
         if self.period_s is not None:
-            period = self.period_s
+            node, period = self.node, self.period_s
+            now_local = node.local_s()
+            tick = node.clock.tick_at_or_after(self.target_local_s)  # the reading it waited for
             self.target_local_s += period
-            behind = self.node.local_s() - self.target_local_s
-            if behind > 0:  # a forward clock step skipped targets: fire once, then keep the grid
+            behind = now_local - self.target_local_s
+            # a forward step took the counter past its tick (by more than rounding) and past
+            # later targets: this firing stands for all of them; the grid goes on after it
+            if behind >= 0 and now_local > tick + ULPS * math.ulp(tick):
                 self.target_local_s += (math.floor(behind / period) + 1) * period
-            self.node._schedule(self)
+            node._schedule(self)
         else:
             self.node._timers.pop(self, None)
         self.callback()
@@ -319,9 +323,10 @@ class Node:
         ``first_local_s`` defaults to one period from now. Targets are accumulated
         in local time, so the global firing interval is exactly P/α on a fixed clock.
         A forward clock step past one or more targets fires the callback once, at the
-        step, and the timer goes on at the first target after it (first + kP): the
-        periods the step skipped are skipped, as by a hardware periodic alarm — not
-        fired back to back.
+        step, for all the targets up to the new reading, and the timer goes on at the
+        first target after it (first + kP): the periods the step skipped are skipped, as
+        by a hardware periodic alarm — not fired back to back. (Without a step, a period
+        below the clock's resolution fires as often as before: several times per tick.)
         P must be at least ``ULPS`` ulps of the clock's reading (now, or at ``first_local_s``
         if later): below that the targets would stop advancing.
         """

@@ -27,6 +27,11 @@ from netsim.validate import MAX_SKEW_PPM
 __all__ = ["small_scenario", "clocknet_scenario"]
 
 
+def _kept(ids: Any, n: int) -> list[int]:
+    """The node ids among ``ids`` that a network of ``n`` nodes keeps."""
+    return [u for u in ids if u < n]
+
+
 def _cut(value: Any, n: int) -> Any:
     """A per-node list cut to the first ``n`` nodes (numbers and distributions stay as they are)."""
     return list(value[:n]) if isinstance(value, list | tuple) else value
@@ -57,13 +62,13 @@ def small_scenario(
             if net["references"] and min(net["references"]) >= nodes:  # keep a reference: as node 0
                 _swap(spec, min(net["references"]), 0)
             net["nodes"] = nodes
-            net["references"] = [r for r in net["references"] if r < nodes]
+            net["references"] = _kept(net["references"], nodes)
             net["skew_ppm"], net["offset_s"] = _cut(net["skew_ppm"], nodes), _cut(net["offset_s"], nodes)
             scale, kept = float(smaller["area_m"][0]) / float(spec["topology"]["area_m"][0]), nodes
             spec["topology"] = smaller
-            spec["report"]["nodes"] = [u for u in spec["report"]["nodes"] if u < nodes]
+            spec["report"]["nodes"] = _kept(spec["report"]["nodes"], nodes)
             if "nodes" in spec["record"]:  # the recorded nodes that remain (all, if none does)
-                spec["record"]["nodes"] = [u for u in spec["record"]["nodes"] if u < nodes]
+                spec["record"]["nodes"] = _kept(spec["record"]["nodes"], nodes)
                 if not spec["record"]["nodes"]:
                     del spec["record"]["nodes"]
     spec["estimator"]["iterations"] = min(int(spec["estimator"]["iterations"]), iterations)
@@ -125,7 +130,7 @@ def _faults(faults: list[Any], n: int, time_scale: float, length_scale: float) -
         if "region_m" in fault:
             fault["region_m"] = [float(x) * length_scale for x in fault["region_m"]]
         if "nodes" in fault:
-            fault["nodes"] = [u for u in fault["nodes"] if u < n]
+            fault["nodes"] = _kept(fault["nodes"], n)
             if not fault["nodes"]:
                 continue
         out.append(fault)

@@ -266,7 +266,7 @@ def load_trace(top: Mapping[str, Any]) -> Any:
     except OSError as exc:
         where = ""  # a relative path was found neither beside the scenario's file nor here
         if not Path(path).is_absolute():
-            where = f"; looked for beside the scenario's file and in {clip(os.getcwd())}"
+            where = f"; looked for beside the scenario's file, if any, then in {clip(os.getcwd())}"
         raise ConfigError(f"topology.path: cannot read {clip(path)} ({exc.strerror}{where})") from None
     key = (str(target.resolve()), fmt, stat.st_mtime_ns, stat.st_size)
     trace = _TRACES.get(key)

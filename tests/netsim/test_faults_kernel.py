@@ -175,6 +175,34 @@ def test_a_forward_step_past_periods_fires_once_and_keeps_the_grid(drift: Drift 
     assert counters[-1] > 42.0  # the grid went on after the step
 
 
+@pytest.mark.parametrize("offset, after", [(15.0, [50.0, 60.0]), (25.0, [60.0, 70.0]), (5.0, [40.0, 50.0])])
+def test_a_step_onto_a_target_fires_once_for_every_target_it_reaches(
+    offset: float, after: list[float]
+) -> None:
+    """Counter 25 at t = 25 on a 10 s grid: +15 lands on 40, +25 on 50 (both skip 30), +5 on 30
+    (skips nothing): one firing at the step, reading the new counter, then the next grid point."""
+    clock = Clock()
+    world = World([clock], StaticTopology(1, []))
+    fired: list[tuple[float, float]] = []
+    world.nodes[0].every_local(10.0, lambda: fired.append((world.now, clock.local(world.now))))
+    clock.step(25.0, offset)
+    world.run(25.0 + after[-1] - (25.0 + offset) + 0.5)
+    assert fired == [(10.0, 10.0), (20.0, 20.0), (25.0, 25.0 + offset)] + [
+        (tau - offset, tau) for tau in after
+    ]
+
+
+def test_a_period_below_the_resolution_fires_as_before_without_a_step() -> None:
+    """P = 0.3 s on a 1 s tick: targets 0.3, 0.6, 0.9 fire at the tick 1, 1.2 … 1.8 at 2, and so
+    on — ten firings in 3 s, no step, nothing skipped."""
+    clock = Clock(resolution_s=1.0)
+    world = World([clock], StaticTopology(1, []))
+    fired: list[float] = []
+    world.nodes[0].every_local(0.3, lambda: fired.append(world.now), first_local_s=0.3)
+    world.run(3.01)
+    assert fired == [1.0] * 3 + [2.0] * 3 + [3.0] * 4
+
+
 def test_bad_clock_faults_name_the_field() -> None:
     clock = Clock()
     cases = [

@@ -217,7 +217,7 @@ def test_cli_refuses_a_missing_trace_in_one_line(tmp_path: Path, capsys) -> None
     err = capsys.readouterr().err
     assert err == (
         "clocknet: error: topology.path: cannot read gone.tcl (No such file or directory; "
-        f"looked for beside the scenario's file and in {os.getcwd()})\n"
+        f"looked for beside the scenario's file, if any, then in {os.getcwd()})\n"
     )
 
 
