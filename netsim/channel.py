@@ -4,10 +4,9 @@ Reachability is decided from the topology at send time. Every directed link (u, 
 gets its own stream (``netsim.rng`` key ``("link", u, v)``), created when the link is
 first used, so a draw never depends on traffic elsewhere. The stream alternates a
 block of loss indicators and a block of delays; the n-th message on the link gets
-the n-th of each (its delay is drawn even when it is lost). A link keeps only its first
-block of verdicts; one that needs more draws its stream again from the start. A delivery
-is one SimPy queue entry (a slot object, ``_Delivery``) whose callback is the receiver's
-handler: no Store, no process and no ``simpy.Event`` per message. A broadcast walks its sender's plan
+the n-th of each (its delay is drawn even when it is lost). A delivery is one SimPy
+queue entry (a slot object, ``_Delivery``) whose callback is the receiver's handler: no
+Store, no process and no ``simpy.Event`` per message. A broadcast walks its sender's plan
 (per neighbour: link stream, handler), rebuilt when the topology's neighbour tuple
 changes; a unicast its link's plan (kept, with the receiver tuple its row shares: no tuple
 per message for the GC to visit). The ``messages`` rows go to the table grouped by send
@@ -134,19 +133,10 @@ class Channel:
         return link
 
     def _link_stream(self, src: int, dst: int) -> Iterator[float]:
-        """The link's verdicts, a block at a time; ``next`` on it runs in C (``chain``).
-
-        Only the first block is kept: most links of a mobile network carry fewer than a
-        block of messages, and the generator and the models' iterators behind the rest
-        cost ≈ 2 kB and ≈ 10 objects for the GC per link. A link that needs more makes
-        them again (``_Rest``): the same stream, its first block skipped."""
-        return itertools.chain(next(self._blocks(src, dst)), _Rest(self, src, dst))
-
-    def _blocks(self, src: int, dst: int) -> Iterator[list[float]]:
-        """The link's verdicts in blocks: per message its delay, or ``LOST``."""
+        """The link's verdicts, drawn a block at a time; ``next`` on it runs in C (``chain``
+        of a ``map``: unlike a generator expression, it keeps no block's arrays alive)."""
         gen = self._links.generator(src, dst)  # = rng.generator(seed, "link", src, dst)
-        losses, delays = self.loss.blocks(gen), self.delay.blocks(gen)
-        return (np.where(lost, LOST, delay).tolist() for lost, delay in zip(losses, delays))
+        return itertools.chain.from_iterable(map(_verdicts, self.loss.blocks(gen), self.delay.blocks(gen)))
 
     # -- faults -----------------------------------------------------------------
     def add_window(self, window: Window) -> None:
@@ -298,19 +288,9 @@ class Channel:
             sends.pack()
 
 
-class _Rest:
-    """A link's verdicts after its first block, made when ``chain`` first needs them (it calls
-    ``iter`` then, not before): the link's stream drawn again, its first block skipped."""
-
-    __slots__ = ("channel", "src", "dst")
-
-    def __init__(self, channel: Channel, src: int, dst: int) -> None:
-        self.channel, self.src, self.dst = channel, src, dst
-
-    def __iter__(self) -> Iterator[float]:
-        blocks = self.channel._blocks(self.src, self.dst)
-        next(blocks)
-        return itertools.chain.from_iterable(blocks)
+def _verdicts(lost: np.ndarray, delay: np.ndarray) -> list[float]:
+    """One block of a link's verdicts: per message its delay, or ``LOST``."""
+    return np.where(lost, LOST, delay).tolist()
 
 
 class _Delivery:

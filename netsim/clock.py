@@ -183,6 +183,11 @@ class Clock:
         return self._beta0
 
     # -- segments of the law ----------------------------------------------------
+    @property
+    def faulted(self) -> bool:
+        """Whether a fault (``step``, a slew, ``frequency_step``) has been registered."""
+        return bool(self._changes)
+
     def _reset_segments(self) -> None:
         """Forget the segments built so far (they are rebuilt lazily, bit for bit, up to a new fault)."""
         self._starts: list[float] = [0.0]  # t_i (segment 0 also extends to t < 0)

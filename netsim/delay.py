@@ -1,9 +1,7 @@
 """Message delay models: each validates its parameters and states its analytic moments.
 
 A model draws delays (seconds) in blocks from a generator it is handed; the channel
-gives every directed link its own generator (see ``netsim.rng``). The draws must depend on
-that generator alone (no state on the model): the channel may call ``blocks`` again with a
-fresh copy of a link's generator and expects the same blocks.
+gives every directed link its own generator (see ``netsim.rng``).
 """
 
 from __future__ import annotations
@@ -50,7 +48,7 @@ class DelayModel(ABC):
         """``n`` independent delays (seconds) drawn from ``gen``."""
 
     def blocks(self, gen: np.random.Generator) -> Iterator[np.ndarray]:
-        """Endless blocks of ``BLOCK`` delays drawn from ``gen`` alone (a fresh copy gives the same)."""
+        """Endless blocks of ``BLOCK`` delays drawn from ``gen``."""
         while True:
             yield self.sample(gen, BLOCK)
 

@@ -2,9 +2,7 @@
 
 ``blocks(gen)`` yields boolean arrays (True = the message is lost), one entry per
 message sent on the link whose stream ``gen`` is, in send order; ``stream(gen)`` yields
-them one by one. The blocks must depend on ``gen`` alone (state in the iterator, never
-on the model): the channel may call ``blocks`` again with a fresh copy of a link's
-stream and expects the same blocks.
+them one by one.
 """
 
 from __future__ import annotations
@@ -38,8 +36,7 @@ class LossModel(ABC):
 
     @abstractmethod
     def blocks(self, gen: np.random.Generator) -> Iterator[np.ndarray]:
-        """Endless blocks of ``BLOCK`` loss indicators for one directed link, drawn from ``gen``
-        alone (a fresh copy of ``gen`` gives the same blocks)."""
+        """Endless blocks of ``BLOCK`` loss indicators for one directed link, drawn from ``gen``."""
 
     def stream(self, gen: np.random.Generator) -> Iterator[bool]:
         """The indicators of ``blocks(gen)`` one at a time."""

@@ -161,19 +161,28 @@ class Timer:
         if self.cancelled:
             return
         if self.period_s is not None:
-            node, period = self.node, self.period_s
-            now_local = node.local_s()
-            tick = node.clock.tick_at_or_after(self.target_local_s)  # the reading it waited for
-            self.target_local_s += period
-            behind = now_local - self.target_local_s
-            # a forward step took the counter past its tick (by more than rounding) and past
-            # later targets: this firing stands for all of them; the grid goes on after it
-            if behind >= 0 and now_local > tick + ULPS * math.ulp(tick):
-                self.target_local_s += (math.floor(behind / period) + 1) * period
+            node = self.node
+            if node._clock_faults:
+                self._skip_stepped()
+            else:
+                self.target_local_s += self.period_s
             node._schedule(self)
         else:
             self.node._timers.pop(self, None)
         self.callback()
+
+    def _skip_stepped(self) -> None:
+        """The next target of a periodic timer on a clock with faults: if a forward step took
+        the counter past the tick it waited for (by more than rounding) and past later targets,
+        this firing stands for all of them and the grid goes on after the new reading."""
+        node, period = self.node, self.period_s
+        assert period is not None
+        now_local = node.local_s()
+        tick = node.clock.tick_at_or_after(self.target_local_s)  # the reading it waited for
+        self.target_local_s += period
+        behind = now_local - self.target_local_s
+        if behind >= 0 and now_local > tick + ULPS * math.ulp(tick):
+            self.target_local_s += (math.floor(behind / period) + 1) * period
 
 
 _FIRE = [Timer._fire]  # every timer's callback list (env.step only reads it, calls it with the timer)
@@ -201,6 +210,7 @@ class Node:
         "rebuild",
         "dropped_down",
         "_timers",
+        "_clock_faults",
     )
 
     def __init__(
@@ -217,6 +227,7 @@ class Node:
         self.rebuild: Callable[[], Sequence[Application]] | None = None  # fresh apps at recovery
         self.dropped_down = 0  # deliveries that reached the node while it was down
         self._timers: dict[Timer, None] = {}  # pending timers, in scheduling order
+        self._clock_faults = clock.faulted  # periodic timers check for forward steps
         clock.bind(lambda: env.now, self._clock_changed)
 
     def __repr__(self) -> str:
@@ -276,6 +287,7 @@ class Node:
     def _clock_changed(self, at_s: float) -> None:
         """A fault was registered on the clock from ``at_s`` on: move the timers it concerns."""
         self._read = self.clock.read
+        self._clock_faults = True
         for timer in list(self._timers):
             if timer._due >= at_s:
                 self._schedule(timer, moved=True)

@@ -155,17 +155,24 @@ def test_pending_timers_fire_when_the_new_law_reaches_their_target(
         np.testing.assert_allclose(ticks, expected, atol=1e-12)
 
 
+@pytest.mark.parametrize("before_world", [False, True])
 @pytest.mark.parametrize("drift", DRIFTS)
-def test_a_forward_step_past_periods_fires_once_and_keeps_the_grid(drift: Drift | None) -> None:
-    """A step of 30.5 periods: one firing at the step, none of the 30 skipped ones, then
-    first + kP again (before the fix the 30 skipped periods fired back to back at the step)."""
+def test_a_forward_step_past_periods_fires_once_and_keeps_the_grid(
+    drift: Drift | None, before_world: bool
+) -> None:
+    """A step of 30.5 periods (registered during the run, or on the clock before the world
+    exists): one firing at the step, none of the 30 skipped ones, then first + kP again
+    (before the fix the 30 skipped periods fired back to back at the step)."""
     clock = Clock(50.0, 1.0, drift=drift, seed=1)
+    if before_world:
+        clock.step(6.25, 30.5)
     world = World([clock], StaticTopology(1, []))
     node = world.nodes[0]
     fired: list[tuple[float, float]] = []  # (global time, counter)
     node.every_local(1.0, lambda: fired.append((world.now, clock.local(world.now))), first_local_s=2.0)
     world.run(5.5)
-    clock.step(6.25, 30.5)  # the counter jumps from ≈ 7.25 to ≈ 37.75: targets 8 … 37 skipped
+    if not before_world:
+        clock.step(6.25, 30.5)  # the counter jumps from ≈ 7.25 to ≈ 37.75: targets 8 … 37 skipped
     world.run(12.0)
     at_step = [t for t, _ in fired if t == 6.25]
     assert len(at_step) == 1

@@ -326,10 +326,10 @@ def test_neighbour_tuples_hold_the_nodes_own_id_objects() -> None:
         (NoLoss(), ConstantDelay(0.003)),
     ],
 )
-def test_a_link_past_its_first_block_goes_on_with_the_same_stream(loss, delay) -> None:
-    """The link keeps only its first block and draws its stream again for the rest: its first
-    300 verdicts (5 blocks of 64, the Gilbert–Elliott chain's state carried across them) are
-    those of one uninterrupted stream ``rng.generator(seed, "link", u, v)``."""
+def test_a_link_stream_is_its_blocks_of_verdicts_in_order(loss, delay) -> None:
+    """A link's first 300 verdicts (5 blocks of 64, the Gilbert–Elliott chain's state carried
+    across them) are the loss and delay blocks of ``rng.generator(seed, "link", u, v)``, drawn
+    alternately, each delay replaced by LOST where lost."""
     channel = Channel(delay, loss, seed=11)
     gen = rng.generator(11, "link", 3, 5)
     losses, delays = loss.blocks(gen), delay.blocks(gen)
