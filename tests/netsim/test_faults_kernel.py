@@ -178,6 +178,8 @@ def test_a_forward_step_past_periods_fires_once_and_keeps_the_grid(
     assert len(at_step) == 1
     counters = [tau for t, tau in fired if t != 6.25]
     expected = [2.0, 3.0, 4.0, 5.0, 6.0, 7.0] + [38.0 + k for k in range(len(counters) - 6)]
+    # a timer fires where the clock's inverse puts its target: the reading then is the target up
+    # to that round trip's rounding (≈ 1e-14 s at 40 s); 1e-9 s is far below a period's 1 s
     np.testing.assert_allclose(counters, expected, atol=1e-9)
     assert counters[-1] > 42.0  # the grid went on after the step
 
