@@ -106,6 +106,21 @@ class Channel:
         self._plans: dict[int, tuple[tuple[int, ...], Any]] = {}  # src → (its neighbours, _plan)
         # src → dst → ((dst,), ((link stream, delivery callbacks),)): a unicast's plan
         self._unicasts: dict[int, dict[int, tuple[tuple[int, ...], Any]]] = {}
+        self.positions: Callable[[float], np.ndarray] | None = None  # t → (n, dim) m; set_positions
+
+    def set_positions(self, positions: Callable[[float], np.ndarray]) -> None:
+        """Where the nodes are: ``positions(t)`` → array (n, dim) in metres at global time ``t``
+        (the engine sets it from the topology's positions; radio models read distances from it)."""
+        if not callable(positions):
+            raise ConfigError(f"positions must be a callable t -> (n, dim) array, got {positions!r}")
+        self.positions = positions
+
+    def distance_m(self, u: int, v: int, t: float) -> float:
+        """The distance between nodes u and v at global time ``t`` (m); NaN without positions."""
+        if self.positions is None:
+            return math.nan
+        where = self.positions(t)
+        return float(math.dist(where[u], where[v]))
 
     def bind(
         self,

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -123,6 +124,20 @@ def run_topology(scenario: Scenario, run: int, seed: Any) -> Any:
     return scenario.topology(replicas=1, seed=rng.child(rng.seed_sequence(seed, "des", run), "topology"))
 
 
+def node_positions(scenario: Scenario, topology: Any) -> Callable[[float], np.ndarray] | None:
+    """t → the nodes' positions (n, dim) in m as the world's topology has them: a mobile
+    topology's trajectories (its replica), a static one's ``positions_m``; None if it has none."""
+    model = getattr(topology, "model", None)
+    if model is not None:
+        replica = topology.replica
+        return lambda t: model.positions(t)[replica]
+    fixed = scenario.section("topology").get("positions_m")
+    if fixed is None:
+        return None
+    points = np.asarray(fixed, dtype=float)
+    return lambda t: points
+
+
 def free_clocks(scenario: Scenario, run: int, seed: Any) -> list[Any]:
     """Every node's local clock τ_u(t) of run ``run`` (exact, no read jitter), clock faults included:
     the free baseline's law."""
@@ -155,6 +170,9 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     clocks = _clocks(scenario, ss, skew_ppm, offset_s)
     topology = run_topology(scenario, run, seed)
     channel = Channel(scenario.delay_model(), scenario.loss_model(), seed=rng.child(ss, "channel"))
+    where = node_positions(scenario, topology)
+    if where is not None:
+        channel.set_positions(where)
     world = World(clocks, topology, channel, run=run, trace=trace)
     plan = faultspec.specs(scenario.section("faults"), region=_regions(scenario, ss))
     stepped = frozenset(f.node for _, f in plan if isinstance(f, ClockStep | FrequencyStep))
