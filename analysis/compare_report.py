@@ -10,9 +10,9 @@ From each point's ``time`` rows (L_u − t per node and observer instant) and it
   nodes and runs (µs), global skew max_u L_u − min_u L_u and local skew (max over the
   current neighbour pairs) in µs, averaged over runs, and the fraction of nodes with a
   logical clock (FTSP/PulseSync give none before they synchronize; skews are over those);
-* steady state (t ≥ ``steady_from_s``; by default once every protocol's headline curve —
-  time error RMSE, global skew for GTSP/ATS — has settled within the accuracy for good
-  (``settled_s``), plus 5 % of the run — a window that opens before convergence measures
+* steady state (t ≥ ``steady_from_s``; by default once every protocol's curves — time error
+  RMSE and global skew, GTSP's/ATS's global skew only — have settled within the accuracy for
+  good (``settled_s``), plus 5 % of the run — a window that opens before convergence measures
   the transient): per run the mean global and local skew over the window and the RMSE /
   q95 of the time error over its nodes and samples; per protocol the mean over runs with
   its SE, and the paired difference against the first protocol with the SE of the per-run
@@ -189,7 +189,12 @@ def _point(folder: store.Folder, point: int, accuracy_s: float) -> dict[str, Any
     }
     consensus = str(scenario.protocol_name) in CONSENSUS
     headline = "global_skew_us" if consensus else "time_rmse_us"
-    convergence["converged_s"] = settled_s(per_k["t"], per_k[headline], per_k["synced"], accuracy_s * 1e6)
+    # converged: every curve it is judged on settled (a reference protocol's time error and its
+    # global skew, as the convergence columns; GTSP/ATS only their skew)
+    curves = ("global_skew_us",) if consensus else ("time_rmse_us", "global_skew_us")
+    convergence["converged_s"] = max(
+        settled_s(per_k["t"], per_k[c], per_k["synced"], accuracy_s * 1e6) for c in curves
+    )
     skews = pd.DataFrame({"g": g, "l": loc}).reset_index()
     skews["t"] = times[skews["k"].to_numpy()]
     return {

@@ -168,9 +168,13 @@ def test_every_protocol_beats_free_by_100x_on_the_grid_after_warm_up(tmp_path) -
     assert f"steady state t ≥ {res.tables.steady_from_s:g} s (after every protocol's curve settled" in (
         res.report.read_text()
     )
-    curve = res.tables.curves.query("protocol == 'relative'").set_index("t")["time_rmse_us"]
-    assert (curve[curve.index >= settled["relative"]] <= 100.0).all()  # within from then on
-    assert curve[curve.index < settled["relative"]].iloc[-1] > 100.0  # and not just before
+    # converged once both its curves stay within: time error RMSE and global skew (GTSP: skew only)
+    curves = res.tables.curves.query("protocol == 'relative'").set_index("t")
+    both = curves[["time_rmse_us", "global_skew_us"]]
+    assert (both[both.index >= settled["relative"]] <= 100.0).all().all()  # within from then on
+    assert (both[both.index < settled["relative"]].iloc[-1] > 100.0).any()  # and not just before
+    gtsp = res.tables.curves.query("protocol == 'gtsp'").set_index("t")["global_skew_us"]
+    assert gtsp[gtsp.index < settled["gtsp"]].iloc[-1] > 100.0  # its time error never counts
     # flagged initialization (compare-grid's): relative within 2× FTSP's time (issue 24's target)
     assert conv.loc["relative", "time_s"] <= 2 * conv.loc["ftsp", "time_s"]
 
