@@ -47,6 +47,7 @@ import pandas as pd
 from analysis import plots, stats, style
 from analysis.report import Doc, Report, scenario_as_run
 from netsim import store
+from netsim.trace import CAUSES
 from netsim.validate import ConfigError, check_positive
 
 __all__ = ["CONSENSUS", "Comparison", "comparison_tables", "write_compare_report", "METRICS"]
@@ -76,11 +77,14 @@ class Comparison:
     between the window's halves by more than TREND_SE paired SE); only "steady" rows are a steady
     state to rank.
     ``convergence``: protocol, runs, time_reached, time_s (median over runs that reached it),
-    skew_reached, skew_s, converged_s (when the headline curve — time error RMSE over nodes and
-    runs, or for GTSP/ATS the mean global skew — settles within the accuracy for good, every node
+    skew_reached, skew_s, converged_s (when its curves — time error RMSE over nodes and runs and
+    mean global skew, for GTSP/ATS the skew only — settle within the accuracy for good, every node
     with a clock: ``settled_s``; NaN if never), status, trend and trend_se (the headline's change from the
     window's first half to its second: mean over runs of log(second / first), and its paired SE).
-    ``messages``: protocol, sent_per_node_s, delivered_per_node_s, lost_fraction.
+    ``messages``: protocol, sent_per_node_s, delivered_per_node_s, lost_fraction, and per cause of
+    loss in the messages table (``netsim.trace.CAUSES``: loss, range, down, …, collision) the
+    share of its rows lost to it, ``lost_<cause>`` (0 where none; the causes no protocol met are
+    left out).
     ``window_rule``: which rule set ``steady_from_s``.
     """
 
@@ -187,6 +191,9 @@ def _point(folder: store.Folder, point: int, accuracy_s: float) -> dict[str, Any
         "delivered_per_node_s": float((~msgs["lost"]).sum()) / node_s if len(msgs) else 0.0,
         "lost_fraction": float(msgs["lost"].mean()) if len(msgs) else math.nan,
     }
+    if len(msgs):  # per cause: the share of the rows (receptions) lost to it
+        shares = msgs.loc[msgs["lost"], "cause"].astype(str).value_counts() / len(msgs)
+        messages |= {f"lost_{cause}": float(share) for cause, share in shares.items()}
     consensus = str(scenario.protocol_name) in CONSENSUS
     headline = "global_skew_us" if consensus else "time_rmse_us"
     # converged: every curve it is judged on settled (a reference protocol's time error and its
@@ -342,6 +349,9 @@ def comparison_tables(
         ]
     )
     msgs = pd.DataFrame([{"protocol": n, **d["messages"]} for n, d in parts.items()])
+    causes = [f"lost_{c}" for c in CAUSES if f"lost_{c}" in msgs]  # the trace's order, whatever was met
+    msgs = msgs[[c for c in msgs if not c.startswith("lost_") or c == "lost_fraction"] + causes]
+    msgs[causes] = msgs[causes].fillna(0.0)
     steady = pd.DataFrame(rows)
     return Comparison(tuple(names), start, accuracy_s, curves, per_run, steady, conv, msgs, rule)
 
@@ -407,7 +417,14 @@ def write_compare_report(
     table["metric"] = table["metric"].map(METRICS)
     doc.table(table)
     doc.heading(f"Convergence (within {cmp.accuracy_s * 1e6:g} µs) and messages", 2)
-    doc.table(cmp.convergence.merge(cmp.messages, on="protocol"))
+    causes = [c for c in cmp.messages if c.startswith("lost_") and c != "lost_fraction"]
+    doc.table(cmp.convergence.merge(cmp.messages.drop(columns=causes), on="protocol"))
+    if causes:
+        doc.text(
+            "Receptions lost, by cause (the share of the messages table's rows — one per receiver a "
+            "frame was meant for — lost to each cause):"
+        )
+        doc.table(cmp.messages[["protocol", *causes]].rename(columns=lambda c: c.removeprefix("lost_")))
     summary = cmp.summary()
     points = summary.assign(label=summary["protocol"], steady=summary["status"] == "steady")
     fig = fig_dir / "compare-accuracy-per-message.png"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -125,6 +126,23 @@ def test_netsim_compare_returns_the_tables_without_a_folder() -> None:
     # FTSP: every node broadcasts once per period once synchronized (root from the first); a node's
     # period is (896 + r)/1024 · 10 s, r < 256 (TinyOS's jitter): at most 1/8.75 s⁻¹
     assert 0.05 < msgs["ftsp"] <= 1024 / 8960 + 1e-9 and msgs["free"] == 0
+
+
+def test_losses_are_split_by_cause() -> None:
+    """compare-grid loses receptions only to its Bernoulli(0.05) links; a reference that crashes adds
+    cause "down": the shares add up to the lost fraction, and the loss share is 0.05 within 4
+    binomial SE of the receptions counted."""
+    crash = {"faults": [{"kind": "crash", "nodes": [0], "at_s": 40.0, "duration_s": 30.0}]}
+    res = netsim.compare(
+        "compare-grid", ["ftsp", "free"], runs=1, overrides={"estimator.iterations": 12, **crash}
+    )
+    msgs = res.tables.messages.set_index("protocol")
+    assert [c for c in msgs if c.startswith("lost_")] == ["lost_fraction", "lost_loss", "lost_down"]
+    ftsp = msgs.loc["ftsp"]
+    assert ftsp["lost_loss"] + ftsp["lost_down"] == pytest.approx(ftsp["lost_fraction"], rel=1e-12)
+    assert ftsp["lost_down"] > 0 and msgs.loc["free", "lost_down"] == 0.0  # free sends nothing
+    rows = ftsp["delivered_per_node_s"] * 25 * 120.0 / (1 - ftsp["lost_fraction"])  # receptions
+    assert abs(ftsp["lost_loss"] / (1 - ftsp["lost_down"]) - 0.05) < 4 * math.sqrt(0.05 * 0.95 / rows)
 
 
 def test_every_protocol_beats_free_by_100x_on_the_grid_after_warm_up(tmp_path) -> None:
