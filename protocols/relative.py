@@ -93,6 +93,7 @@ SYNC_DEFAULTS: dict[str, Any] = {
     "fit": "min_delay",
     "offset_at": "tau_star",
     "jump_s": 2e-5,  # clock-step detection's floor (s; 0 = off): see protocols.sync
+    "skew_sessions": 2,  # sessions a pair's history spans before its slope is a skew measurement
 }
 
 

@@ -14,10 +14,16 @@ the complete rounds of the pair's last ``window`` sessions that had at least one
 (``window`` counts sessions, not rounds), less those older than ``window_s`` of the
 initiator's local time (None: no age limit). A session yields a measurement when it
 has at least one complete round (which carries the neighbour's current estimates) and
-the history holds at least ``min_rounds`` rounds. With ``window`` ≥ 2 and one session
-held, the measurement is its offset only (a slope within one short session is noise,
-percent-level for ms jitter over 60 ms, ppm-level over faults-rwp's 1.5 s; using it when
-it disagreed with the estimates by > 3 SD was tried and broke faults-rwp's recovery); and
+the history holds at least ``min_rounds`` rounds. With ``window`` ≥ 2 and fewer than
+``skew_sessions`` sessions held (default 2), the measurement is its offset only (a slope
+within one short session is noise, percent-level for ms jitter over 60 ms, ppm-level over
+faults-rwp's 1.5 s; using it when it disagreed with the estimates by > 3 SD was tried and
+broke faults-rwp's recovery). Two sessions one update apart still give a slope with the
+sessions' offset noise over one period (≈ 1.6 ppm for faults-rwp's 5 µs jitter over 5 s):
+under the skew-compensated model a node's skew error δ moves its offset measurements by
+δ·τ (τ its clock's reading: 200 µs for 0.24 ppm at 880 s), so a pair that starts afresh
+(a new encounter, a detected step) can throw its two nodes out for a sample or two; faults-rwp
+waits for 3 sessions (issue 24: its 10 ms step's pairs back within 100 s 94.8 % → 96.6 %); and
 the skew-compensated offset is reported at ``offset_instant`` under ``offset_at`` (issue 24):
 ``tau_star`` (the default) mixes the window's centroid and its newest session by this pair's
 disagreement (issue 11: at the centroid, minutes old, it carried the estimates' skew error ×
@@ -83,7 +89,7 @@ frequency-step recovery within 100 µs: unchanged under ``flagged``, 1 pair of 1
 span), bit for bit. ``fit``: ``ls`` (least squares on every round) or ``min_delay``
 (on the rounds of least round-trip time; see ``protocols.pairwise``). Defaults, as in
 the scenario's ``sync`` table: window = 64, window_s = None, fit = "min_delay", offset_at = "tau_star",
-jump_s = 2e-5. The
+jump_s = 2e-5, skew_sessions = 2. The
 variances that ``inverse_variance`` weights use are those of the windowed fit. (The
 defaults themselves live in ``protocols.relative.SYNC_DEFAULTS``.)
 
@@ -154,6 +160,7 @@ class RelativeSync(Application):
         fit: str = SYNC_DEFAULTS["fit"],
         offset_at: str = SYNC_DEFAULTS["offset_at"],
         jump_s: float = SYNC_DEFAULTS["jump_s"],
+        skew_sessions: int = SYNC_DEFAULTS["skew_sessions"],
         reference: tuple[float, float] | None = None,
         initial: tuple[float, float] = (0.0, 0.0),
         init: str = "zero",
@@ -170,6 +177,7 @@ class RelativeSync(Application):
             k0,
         )
         self.window, self.window_s, self.fit, self.jump_s = window, window_s, fit, jump_s
+        self.skew_sessions = skew_sessions
         self.jumps = 0  # clock steps detected: pair histories dropped by the step test
         self.self_steps = 0  # steps of this node's own clock inferred from its pairs' tests (self-step rule)
         self._tests: dict[int, tuple[float, float]] = {}  # this iteration's tests: v → (innov., thr.)
@@ -340,8 +348,8 @@ class RelativeSync(Application):
         tau_v = fit.tau_v_mid_s
         if self.window > 1:  # window = 1: the single-session estimator, bit for bit
             d = self.x_s - x_s_v - zeta_s
-            if history.sessions == 1:
-                zeta_s = math.nan  # a slope within one session is noise: its offset only
+            if history.sessions < self.skew_sessions:
+                zeta_s = math.nan  # a slope within one session (or a few) is noise: its offset only
             else:
                 tau_v = self._offset_instant(fit, history.newest_centre(), d)
         if self.offset_model == "paper":

@@ -27,7 +27,8 @@ Top-level ``description`` (text) and these tables (units in the key names):
 * ``sync`` (des): rounds, min_rounds, spacing_s, start_s (after each boundary), window (the
   pair's last sessions its fit uses; 1 = single-session), window_s (local age limit), fit (ls | min_delay),
   offset_at (tau_star | centroid | min_variance: where a window's offset is read, ``offset_instant``).
-  jump_s (clock-step detection's floor, s; 0 = off; ``protocols.sync``).
+  jump_s (clock-step detection's floor, s; 0 = off; ``protocols.sync``), skew_sessions (sessions a
+  pair's history spans before its slope counts as a skew measurement; default 2).
 * ``channel`` (des): delay = {kind = constant|uniform|exponential|gamma|truncnormal, …},
   loss = {kind = none|bernoulli|gilbert_elliott, …}.
 * ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
@@ -240,6 +241,12 @@ def _validate(m: dict[str, Any], n: int) -> None:
     window = check_int("sync.window", sync["window"], minimum=1)
     if window > MAX_EVENTS:
         raise ConfigError(f"sync.window must be <= {MAX_EVENTS:.0e} sessions, got {show(window)}")
+    skew_sessions = check_int("sync.skew_sessions", sync["skew_sessions"], minimum=2)
+    if window > 1 and skew_sessions > window:
+        raise ConfigError(
+            f"sync.skew_sessions must be <= sync.window (the sessions a history holds), got "
+            f"{skew_sessions} > {window}"
+        )
     if sync["window_s"] is not None:
         span = check_positive("sync.window_s", sync["window_s"], allow_inf=True)
         if math.isfinite(span) and span > MAX_TIME_S:

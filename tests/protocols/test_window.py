@@ -130,11 +130,34 @@ def test_history_prunes_by_sessions_and_local_age_and_survives_gaps() -> None:
         ({"window": 2.5}, "sync.window"),
         ({"window_s": -1.0}, "sync.window_s must be > 0"),
         ({"fit": "median"}, "sync.fit must be 'ls' or 'min_delay'"),
+        ({"skew_sessions": 1}, "sync.skew_sessions must be >= 2"),
+        ({"skew_sessions": 65}, "sync.skew_sessions must be <= sync.window"),
     ],
 )
 def test_bad_sync_keys_name_the_field(patch: dict, text: str) -> None:
     with pytest.raises(ConfigError, match=text):
         netsim.load_scenario({**README_DES, "sync": {**README_DES["sync"], **patch}})
+
+
+@pytest.mark.parametrize("skew_sessions", [2, 4])
+def test_a_pairs_slope_counts_from_its_skew_sessions_th_session(skew_sessions: int) -> None:
+    """Every pair's log-skew measurements are NaN (offset only) while its history holds fewer than
+    ``skew_sessions`` sessions — the first sessions of each pair — and finite from then on (a static
+    lossless line: every session completes, one per update)."""
+    spec = {
+        **README_DES,
+        "channel": {"delay": {"kind": "exponential", "mean_s": 2e-3, "min_s": 1e-3}, "loss": {"kind": "none"}},
+        "sync": {**README_DES["sync"], "skew_sessions": skew_sessions},
+        "estimator": {"iterations": 8, "offset_model": "skew_compensated"},
+        "record": {"measurements": True},
+    }
+    m = netsim.run(spec, runs=1, seed=0, engine="des").measurements
+    skew = m[m.quantity == "log_skew"].sort_values("t")
+    for (u, v), pair in skew.groupby(["u", "v"]):
+        finite = pair["zeta"].notna().to_numpy()
+        assert (~finite[: skew_sessions - 1]).all() and finite[skew_sessions - 1 :].all(), (u, v, finite)
+    offsets = m[m.quantity == "offset"]
+    assert offsets["zeta"].notna().all()  # the offset is measured from the first session on
 
 
 # README.md, "the same network on the packet level"
