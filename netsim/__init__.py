@@ -31,6 +31,7 @@ _LAZY = {
     "GilbertElliottLoss": "netsim.loss",
     "LossModel": "netsim.loss",
     "NoLoss": "netsim.loss",
+    "PathLoss": "netsim.pathloss",
     "Application": "netsim.node",
     "Node": "netsim.node",
     "NodeInfo": "netsim.node",
@@ -71,6 +72,7 @@ if TYPE_CHECKING:
     from netsim.lab.scenario import Scenario, builtin_scenarios, load_scenario
     from netsim.loss import BernoulliLoss, GilbertElliottLoss, LossModel, NoLoss
     from netsim.node import Application, Node, NodeInfo, Timer
+    from netsim.pathloss import PathLoss
     from netsim.topology import StaticTopology, Topology
     from netsim.trace import SCHEMAS, Trace, read_parquet
     from netsim.validate import ConfigError

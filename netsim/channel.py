@@ -4,7 +4,9 @@ Reachability is decided from the topology at send time. Every directed link (u, 
 gets its own stream (``netsim.rng`` key ``("link", u, v)``), created when the link is
 first used, so a draw never depends on traffic elsewhere. The stream alternates a
 block of loss indicators and a block of delays; the n-th message on the link gets
-the n-th of each (its delay is drawn even when it is lost). A delivery is one SimPy
+the n-th of each (its delay is drawn even when it is lost). Under path loss
+(``netsim.pathloss``) the loss block is uniforms, and a frame is lost iff its uniform is
+below 1 − PRR(d) for the link's distance d at send time. A delivery is one SimPy
 queue entry (a slot object, ``_Delivery``) whose callback is the receiver's handler: no
 Store, no process and no ``simpy.Event`` per message. A broadcast walks its sender's plan
 (per neighbour: link stream, handler), rebuilt when the topology's neighbour tuple
@@ -37,6 +39,7 @@ from netsim import rng
 from netsim.delay import ConstantDelay, DelayModel
 from netsim.faults import Window
 from netsim.loss import LossModel, NoLoss
+from netsim.pathloss import PathLoss, Radio
 from netsim.trace import LOST_AS, Table
 from netsim.validate import ConfigError
 
@@ -107,6 +110,7 @@ class Channel:
         # src → dst → ((dst,), ((link stream, delivery callbacks),)): a unicast's plan
         self._unicasts: dict[int, dict[int, tuple[tuple[int, ...], Any]]] = {}
         self.positions: Callable[[float], np.ndarray] | None = None  # t → (n, dim) m; set_positions
+        self._radio: Radio | None = None  # path loss on these nodes: the ``radio`` property
 
     def set_positions(self, positions: Callable[[float], np.ndarray]) -> None:
         """Where the nodes are: ``positions(t)`` → array (n, dim) in metres at global time ``t``
@@ -121,6 +125,16 @@ class Channel:
             return math.nan
         where = self.positions(t)
         return float(math.dist(where[u], where[v]))
+
+    @property
+    def radio(self) -> Radio | None:
+        """The path-loss model on this channel's nodes (per-link shadowing, RSSI, PRR at a time:
+        ``netsim.pathloss.Radio``), built on first use; None for every other loss model."""
+        if self._radio is None and isinstance(self.loss, PathLoss):
+            if self.positions is None:
+                raise ConfigError("channel.loss.kind = path_loss needs node positions: Channel.set_positions")
+            self._radio = Radio(self.loss, self._seed, self.positions, lambda: self._env.now)  # type: ignore[union-attr]
+        return self._radio
 
     def bind(
         self,
@@ -151,6 +165,8 @@ class Channel:
         """The link's verdicts, drawn a block at a time; ``next`` on it runs in C (``chain``
         of a ``map``: unlike a generator expression, it keeps no block's arrays alive)."""
         gen = self._links.generator(src, dst)  # = rng.generator(seed, "link", src, dst)
+        if isinstance(self.loss, PathLoss):  # lost or not per frame, from the distance at send time
+            return self.radio.link(src, dst, gen, self.delay)  # type: ignore[union-attr]
         return itertools.chain.from_iterable(map(_verdicts, self.loss.blocks(gen), self.delay.blocks(gen)))
 
     # -- faults -----------------------------------------------------------------

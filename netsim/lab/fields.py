@@ -25,6 +25,7 @@ from netsim.delay import (
     UniformDelay,
 )
 from netsim.loss import BernoulliLoss, GilbertElliottLoss, NoLoss
+from netsim.pathloss import PathLoss
 from netsim.topology import int_pairs
 from netsim.validate import (
     MAX_TIME_S,
@@ -245,7 +246,12 @@ DELAYS = {
     "gamma": GammaDelay,
     "truncnormal": TruncatedNormalDelay,
 }
-LOSSES = {"none": NoLoss, "bernoulli": BernoulliLoss, "gilbert_elliott": GilbertElliottLoss}
+LOSSES = {
+    "none": NoLoss,
+    "bernoulli": BernoulliLoss,
+    "gilbert_elliott": GilbertElliottLoss,
+    "path_loss": PathLoss,
+}
 
 
 def drift_model(spec: Any) -> Drift | None:

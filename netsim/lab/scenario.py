@@ -29,7 +29,9 @@ Top-level ``description`` (text) and these tables (units in the key names):
   offset_at (tau_star | centroid | min_variance: where a window's offset is read, ``offset_instant``).
   jump_s (clock-step detection's floor, s; 0 = off; ``protocols.sync``).
 * ``channel`` (des): delay = {kind = constant|uniform|exponential|gamma|truncnormal, …},
-  loss = {kind = none|bernoulli|gilbert_elliott, …}.
+  loss = {kind = none|bernoulli|gilbert_elliott|path_loss, …} (path_loss: reception per frame
+  from the link's distance, ``netsim.pathloss``; it needs positions — a mobile topology or
+  static ``positions_m`` — and the topology's range still decides who can hear at all).
 * ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
   change_interval_s, bounds_ppm} (or none).
 * ``record``: messages, measurements, topology (true/false per table); estimates (true |
@@ -103,6 +105,7 @@ from netsim.lab.fields import (
     thaw,
 )
 from netsim.loss import LossModel
+from netsim.pathloss import PathLoss
 from netsim.topology import ReplicatedTopology
 from netsim.validate import (
     MAX_EVENTS,
@@ -262,7 +265,12 @@ def _validate(m: dict[str, Any], n: int) -> None:
     ch = check_table("channel", m["channel"])
     check_keys("channel", ch, {"delay", "loss"})
     build_model("channel.delay", ch["delay"], DELAYS)
-    build_model("channel.loss", ch["loss"], LOSSES)
+    loss = build_model("channel.loss", ch["loss"], LOSSES)
+    if isinstance(loss, PathLoss) and not topologies.has_positions(m["topology"]):
+        raise ConfigError(
+            "channel.loss.kind = path_loss needs node positions: a mobile topology "
+            "(in metres: not sphere_walk) or topology.positions_m"
+        )
     clk = m["clocks"]
     check_nonnegative("clocks.resolution_s", clk["resolution_s"], maximum=MAX_TIME_S, unit=" s")
     check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"], maximum=MAX_TIME_S, unit=" s")

@@ -49,6 +49,7 @@ __all__ = [
     "check",
     "expected_edges",
     "graph_set",
+    "has_positions",
     "load_trace",
     "periods",
     "positions",
@@ -89,6 +90,14 @@ class GraphSet:
     graphs: Sequence[Any]
     transition: Sequence[Sequence[float]]
     initial: Sequence[float] | None
+
+
+def has_positions(top: Mapping[str, Any]) -> bool:
+    """Whether the nodes have positions in metres: a mobile kind's trajectories (sphere_walk's unit
+    sphere has no metres) or a static topology's ``positions_m``."""
+    if top.get("kind") == "static":
+        return top.get("positions_m") is not None
+    return top.get("kind") in MOBILE and top.get("kind") != "sphere_walk"
 
 
 def check(top: Mapping[str, Any], n: int) -> None:
