@@ -76,21 +76,36 @@ MICA2_BANDWIDTH_RATIO = 30e3 / 19.2e3  # B_N/R of the CC1000 (Zuniga & Krishnama
 _K = np.arange(2, 17)
 _OQPSK_COEF = np.array([(-1) ** k * math.comb(16, k) for k in range(2, 17)], dtype=float)
 _OQPSK_RATE = 20.0 * (1.0 / _K - 1.0)
+_OQPSK_TERMS = tuple(zip(_OQPSK_COEF.tolist(), _OQPSK_RATE.tolist()))
+_OQPSK_SCALE = (8.0 / 15.0) * (1.0 / 16.0)
 _LOST = LOST_AS["loss"]  # the link's verdict for a lost frame (netsim.channel.LOST)
 
 
 def ber(snr_db: Any, modulation: str = "oqpsk", noise_bandwidth_ratio: float = MICA2_BANDWIDTH_RATIO) -> Any:
     """Bit error rate at ``snr_db`` (dB; a number or an array) for ``modulation``, in [0, ½]."""
-    gamma = np.power(10.0, np.asarray(snr_db, dtype=float) / 10.0)
-    if modulation == "oqpsk":
-        terms = _OQPSK_COEF * np.exp(np.multiply.outer(gamma, _OQPSK_RATE))
-        out = (8.0 / 15.0) * (1.0 / 16.0) * terms.sum(axis=-1)
-    elif modulation == "ncfsk":
-        out = 0.5 * np.exp(-0.5 * gamma * noise_bandwidth_ratio)
-    else:
+    if modulation not in MODULATIONS:
         raise ConfigError(f"modulation must be one of {list(MODULATIONS)}, got {show(modulation)}")
-    out = np.clip(out, 0.0, 0.5)
-    return float(out) if out.ndim == 0 else out
+    if np.ndim(snr_db) == 0:
+        return _ber_float(float(snr_db), modulation, noise_bandwidth_ratio)
+    g = np.power(10.0, np.asarray(snr_db, dtype=float) / 10.0)
+    if modulation == "oqpsk":
+        out = _OQPSK_SCALE * (_OQPSK_COEF * np.exp(np.multiply.outer(g, _OQPSK_RATE))).sum(axis=-1)
+    else:
+        out = 0.5 * np.exp(-0.5 * g * noise_bandwidth_ratio)
+    return np.clip(out, 0.0, 0.5)
+
+
+def _ber_float(snr_db: float, modulation: str, noise_bandwidth_ratio: float) -> float:
+    """``ber`` of one frame, in floats (5× faster than through numpy)."""
+    gamma = 10.0 ** (snr_db / 10.0)
+    if modulation == "oqpsk":
+        total, exp = 0.0, math.exp
+        for c, r in _OQPSK_TERMS:
+            total += c * exp(r * gamma)
+        b = _OQPSK_SCALE * total
+    else:
+        b = 0.5 * math.exp(-0.5 * gamma * noise_bandwidth_ratio)
+    return min(max(b, 0.0), 0.5)
 
 
 def prr_from_snr(
@@ -100,9 +115,10 @@ def prr_from_snr(
     noise_bandwidth_ratio: float = MICA2_BANDWIDTH_RATIO,
 ) -> Any:
     """Packet reception ratio (1 − BER)^(8·frame_bytes) at ``snr_db`` (dB; a number or an array)."""
-    b = np.asarray(ber(snr_db, modulation, noise_bandwidth_ratio), dtype=float)
-    out = np.exp(8.0 * frame_bytes * np.log1p(-b))
-    return float(out) if out.ndim == 0 else out
+    b = ber(snr_db, modulation, noise_bandwidth_ratio)
+    if isinstance(b, float):
+        return math.exp(8.0 * frame_bytes * math.log1p(-b))
+    return np.exp(8.0 * frame_bytes * np.log1p(-b))
 
 
 @dataclass(frozen=True)
@@ -174,13 +190,30 @@ class PathLoss(LossModel):
     def rssi_dbm(self, distance_m: Any, shadow_db: Any = 0.0, tx_offset_db: Any = 0.0) -> Any:
         """Received power P_t + T_u − PL(d0) − 10·η·log10(max(d, d0)/d0) + X (dBm) at ``distance_m``
         (a number or an array) with shadowing ``shadow_db`` and the sender's power offset."""
+        if np.ndim(distance_m) == 0 and np.ndim(shadow_db) == 0 and np.ndim(tx_offset_db) == 0:
+            return self._rssi_float(float(distance_m), float(shadow_db), float(tx_offset_db))
         d = np.asarray(distance_m, dtype=float)
         if np.isnan(d).any():
             raise ConfigError(f"path_loss needs a distance, got {show(distance_m)}")
         ratio = np.maximum(d, self.d0_m) / self.d0_m
         loss_db = self.pl_d0_db + 10.0 * self.exponent * np.log10(ratio)
-        out = self.tx_power_dbm + tx_offset_db - loss_db + shadow_db
-        return float(out) if np.ndim(out) == 0 else out
+        return self.tx_power_dbm + tx_offset_db - loss_db + shadow_db
+
+    def _rssi_float(self, distance_m: float, shadow_db: float, tx_offset_db: float) -> float:
+        if math.isnan(distance_m):
+            raise ConfigError(f"path_loss needs a distance, got {distance_m}")
+        loss_db = self.pl_d0_db + 10.0 * self.exponent * math.log10(max(distance_m, self.d0_m) / self.d0_m)
+        return self.tx_power_dbm + tx_offset_db - loss_db + shadow_db
+
+    def frame_prr(
+        self, distance_m: float, shadow_db: float, tx_offset_db: float, noise_offset_db: float
+    ) -> float:
+        """``prr`` of one frame, in floats: what a link computes per frame (``prr`` gives the same)."""
+        rssi = self._rssi_float(distance_m, shadow_db, tx_offset_db)
+        b = _ber_float(
+            rssi - (self.noise_floor_dbm + noise_offset_db), self.modulation, self.noise_bandwidth_ratio
+        )
+        return math.exp(8.0 * self.frame_bytes * math.log1p(-b))
 
     def snr_db(
         self, distance_m: Any, shadow_db: Any = 0.0, tx_offset_db: Any = 0.0, noise_offset_db: Any = 0.0
@@ -196,6 +229,10 @@ class PathLoss(LossModel):
         self, distance_m: Any, shadow_db: Any = 0.0, tx_offset_db: Any = 0.0, noise_offset_db: Any = 0.0
     ) -> Any:
         """PRR(d, X) of a frame at ``distance_m`` (a number or an array)."""
+        if all(np.ndim(x) == 0 for x in (distance_m, shadow_db, tx_offset_db, noise_offset_db)):
+            return self.frame_prr(
+                float(distance_m), float(shadow_db), float(tx_offset_db), float(noise_offset_db)
+            )
         return self.prr_at_snr(self.snr_db(distance_m, shadow_db, tx_offset_db, noise_offset_db))
 
     @property
@@ -344,9 +381,9 @@ class Radio:
 
     def prr_at_distance(self, u: int, v: int, distance_m: float) -> float:
         """The probability that v receives u's frame from ``distance_m`` away."""
-        model = self.model
-        snr = model.snr_db(distance_m, self.shadow_db(u, v), self.tx_offset_db(u), self._offsets(v)[0])
-        return float(model.prr_at_snr(snr))
+        return self.model.frame_prr(
+            distance_m, self.shadow_db(u, v), self.tx_offset_db(u), self._offsets(v)[0]
+        )
 
     def link(self, src: int, dst: int, gen: np.random.Generator, delay: DelayModel) -> Iterator[float]:
         """Directed link src → dst: per frame its delay (s), or ``LOST``, decided at send time."""
@@ -362,12 +399,14 @@ class _Link:
     stream (blocks of uniforms then delays, as the plain link's) and is lost iff u < 1 − PRR(d(t)),
     d(t) the distance when ``next`` is called (the channel calls it at send time)."""
 
-    __slots__ = ("_radio", "_src", "_dst", "_draws", "_distance_m", "_p_lost")
+    __slots__ = ("_radio", "_src", "_dst", "_draws", "_budget", "_distance_m", "_p_lost")
 
     def __init__(self, radio: Radio, src: int, dst: int, gen: np.random.Generator, delay: DelayModel) -> None:
         self._radio, self._src, self._dst = radio, src, dst
         model = radio.model
         self._draws = itertools.chain.from_iterable(map(_pairs, model.uniforms(gen), delay.blocks(gen)))
+        # the link's fixed part: shadowing, the sender's power offset, the receiver's noise offset
+        self._budget = (radio.shadow_db(src, dst), radio.tx_offset_db(src), radio._offsets(dst)[0])
         self._distance_m = math.nan
         self._p_lost = math.nan
 
@@ -380,5 +419,5 @@ class _Link:
         d = radio.distance_m(self._src, self._dst, radio._clock())
         if d != self._distance_m:  # a static link computes its PRR once
             self._distance_m = d
-            self._p_lost = 1.0 - radio.prr_at_distance(self._src, self._dst, d)
+            self._p_lost = 1.0 - radio.model.frame_prr(d, *self._budget)
         return _LOST if u < self._p_lost else delay

@@ -293,3 +293,20 @@ def test_grid_scenario_shows_loss_growing_with_distance() -> None:
         seen.append(lost.mean())
     assert seen == sorted(seen) and seen[0] == 0.0 and seen[-1] > 0.95 and 0.3 < seen[2] < 0.7
     assert set(msg.cause[msg.lost]) == {"loss"}
+
+
+def test_faults_take_precedence_over_path_loss_and_the_fast_engine_ignores_it() -> None:
+    from netsim.lab.ignored import ignored_tables
+
+    spec = grid_with({"pl_d0_db": 62.2, "shadowing_db": 0.0})
+    spec["faults"] = [{"kind": "blackout", "at_s": 20.0, "duration_s": 10.0}]
+    spec["run"].update(runs=1, duration_s=40.0)
+    scenario = as_scenario(spec)
+    msg = netsim.run(scenario, runs=1, seed=0).messages
+    inside = msg[(msg.t_send >= 20.0) & (msg.t_send < 30.0)]
+    outside = msg[(msg.t_send < 20.0) | (msg.t_send >= 30.0)]
+    assert len(inside) and set(inside.cause) == {"blackout"}
+    # the grid's links are 10 m apart: PRR(10 m) rounds to 1 (SNR 7.8 dB), so nothing else is lost
+    assert len(outside) and not outside.lost.any()
+    spec["run"]["engine"] = "fast"
+    assert "channel" in ignored_tables(as_scenario(spec), "fast")
