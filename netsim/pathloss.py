@@ -8,8 +8,9 @@ asymmetry in low-power wireless links", ACM TOSN 3(2), 2007), all powers in dBm:
   once per undirected link (the same for both directions, as their ``LinkLayerModel``
   does), d clamped to ≥ d0 (the model holds beyond the reference distance only);
 * SNR = P_r − P_n (dB), P_n the receiver's noise floor;
-* packet reception ratio PRR = (1 − BER(SNR))^(8·f) for a frame of f bytes (no encoding
-  expansion: for Manchester, Zuniga's ρ = 2, give twice the bytes).
+* packet reception ratio PRR = (1 − BER(SNR))^(8·f) for a frame of f bytes, every bit
+  independent (Zuniga's NRZ case; for their Manchester-coded Mica2, ρ = 2, give twice the
+  bytes: their unencoded preamble then counts double too).
 
 BER per ``modulation`` (SNR as a power ratio γ):
 
@@ -19,21 +20,22 @@ BER per ``modulation`` (SNR as a power ratio γ):
 * ``"ncfsk"`` — non-coherent FSK, Zuniga's Mica2 (CC1000) case: BER = ½·exp(−γ/2 · B_N/R),
   E_b/N_0 = γ·B_N/R with B_N the noise bandwidth and R the bit rate (30 kHz / 19.2 kbps).
 
-Hardware variance (their TOSN paper, sec. 5, and ``LinkLayerModel.obtainRadioPtPn``): each
+Hardware variance (their TOSN paper and ``LinkLayerModel.obtainRadioPtPn``): each
 node's noise floor and output power are offset by a correlated Gaussian pair with covariance
 ``hardware_cov_db2`` = [[S_nn, S_nt], [S_nt, S_tt]] (dB²; Mica2: [[3.7, −3.3], [−3.3, 6.0]]),
 drawn once per node: P_t(u) = P_t + T_u, P_n(v) = P_n + N_v. That is what makes their links
 asymmetric (the shadowing is symmetric); None (the default) leaves links symmetric.
 
 Defaults are a CC2420-class radio at 2.4 GHz: P_t = 0 dBm (the CC2420's highest setting);
-PL(d0 = 1 m) = 40 dB (Friis free space at λ = 0.125 m: 20·log10(4π/λ) ≈ 40.0 dB); η = 3 and
-σ = 4 dB (Rappaport, "Wireless Communications", Table 4.2 and sec. 4.9.2: η 2.7–3.5 urban,
-σ 4–12 dB; Zuniga's ``LinkLayerModel`` defaults η = 3, σ = 3); P_n = −100 dBm (thermal noise
-−174 dBm/Hz over the 2 MHz channel, −111 dBm, plus a ~11 dB receiver noise figure; with
-the O-QPSK curve it puts 1 % PER of a 20-byte frame at ≈ −99.6 dBm, inside the CC2420's
-−95 dBm typical sensitivity); 50-byte frames (Zuniga's ``FRAME_LENGTH``). With them PRR is
-½ at 110 m, 0.999 at 89 m and 0.001 at 126 m (``cutoff_m``, σ = 0): an outdoor range;
-indoors, raise η or PL(d0).
+PL(d0 = 1 m) = 40 dB (Friis free space at λ = 0.125 m: 20·log10(4π/λ) ≈ 40.0 dB); η = 3
+(Zuniga's ``LinkLayerModel`` default; Rappaport, "Wireless Communications", sec. 4.9, gives
+2.7–3.5 for urban outdoor paths); σ = 4 dB (their configurations use 3–3.2 dB, Rappaport's
+measured spreads run from ~4 to 12 dB); P_n = −100 dBm (thermal noise −174 dBm/Hz over the
+2 MHz channel is −111 dBm; an ~11 dB receiver noise figure is assumed; with the O-QPSK curve a
+20-byte frame then has 1 % PER at −99.6 dBm, beyond the CC2420 datasheet's −95 dBm typical
+sensitivity: real receivers lose a few dB to implementation); 50-byte frames (Zuniga's
+``FRAME_LENGTH``). With them PRR is ½ at 110 m, 0.999 at 89 m and 0.001 at 126 m
+(``cutoff_m``, σ = 0): an outdoor range; indoors, raise η or PL(d0).
 
 ``PathLoss`` is the model (pure functions of distance and offsets); ``Radio`` is the model
 on one channel's nodes: its per-link shadowing and per-node hardware from their own
@@ -261,7 +263,9 @@ class PathLoss(LossModel):
         """The SNR (dB) at which PRR equals ``prr`` ∈ (0, 1) (bisection: PRR rises with SNR)."""
         if not 0.0 < prr < 1.0:
             raise ConfigError(f"prr must be in (0, 1), got {show(prr)}")
-        lo, hi = -60.0, 60.0
+        lo, hi = -MAX_DB, MAX_DB
+        if not self.prr_at_snr(lo) < prr <= self.prr_at_snr(hi):
+            raise ConfigError(f"prr = {prr:g} is not reached between {lo:g} and {hi:g} dB of SNR")
         for _ in range(200):
             mid = 0.5 * (lo + hi)
             if self.prr_at_snr(mid) < prr:
@@ -275,7 +279,8 @@ class PathLoss(LossModel):
     def cutoff_m(self, prr: float = 1e-3, shadow_db: float = 0.0) -> float:
         """The distance (m) beyond which PRR < ``prr`` for a link with shadowing ``shadow_db`` and no
         hardware offsets: a ``range_m`` that makes the topology's range "can hear at all". With
-        ``shadow_db = k·σ`` it covers the links up to k standard deviations luckier than the median."""
+        ``shadow_db = k·σ`` it covers the links up to k standard deviations luckier than the median
+        (d0 if PRR is below ``prr`` already there)."""
         margin = self.tx_power_dbm - self.pl_d0_db + shadow_db - self.noise_floor_dbm - self.snr_for_prr(prr)
         return float(self.d0_m * 10.0 ** (max(margin, 0.0) / (10.0 * self.exponent)))
 

@@ -310,3 +310,18 @@ def test_faults_take_precedence_over_path_loss_and_the_fast_engine_ignores_it() 
     assert len(outside) and not outside.lost.any()
     spec["run"]["engine"] = "fast"
     assert "channel" in ignored_tables(as_scenario(spec), "fast")
+
+
+def test_on_a_mobile_topology_prr_1_is_bernoulli_0_bit_for_bit() -> None:
+    """Distances read at send time leave the trajectories, the topology and every draw as they were."""
+    tables = []
+    for loss in ({"kind": "bernoulli", "p": 0.0}, {"kind": "path_loss", "pl_d0_db": -150.0}):
+        spec = thaw(load_scenario("des-rwp50").spec)
+        spec["channel"]["loss"] = loss
+        spec["run"]["duration_s"] = 40.0
+        spec["record"]["messages"] = True
+        res = netsim.run(as_scenario(spec), runs=1, seed=0)
+        tables.append((res.topology, res.messages, res.estimates))
+    assert len(tables[0][1]) > 1000
+    for plain, radio in zip(*tables):
+        assert plain.equals(radio)
