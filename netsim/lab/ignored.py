@@ -1,7 +1,7 @@
 """Which tables of a scenario an engine does not read, so a run can say so instead of ignoring them silently.
 
 The fast engine is the paper's measurement-level model: it has no packets, so the
-``channel``, ``clocks`` and ``sync`` tables play no part. The des engine measures
+``channel`` (its path loss too), ``clocks`` and ``sync`` tables play no part. The des engine measures
 through its packets and clocks, so ``measurement`` (the fast engine's noise) plays no
 part, and neither does ``sync`` for a protocol other than ``relative``. A table is
 reported only when it differs from its default and, on the built-in's own engine, from the
