@@ -146,7 +146,7 @@ def test_a_pairs_slope_counts_from_its_skew_sessions_th_session(skew_sessions: i
     lossless line: every session completes, one per update)."""
     spec = {
         **README_DES,
-        "channel": {"delay": {"kind": "exponential", "mean_s": 2e-3, "min_s": 1e-3}, "loss": {"kind": "none"}},
+        "channel": {**README_DES["channel"], "loss": {"kind": "none"}},
         "sync": {**README_DES["sync"], "skew_sessions": skew_sessions},
         "estimator": {"iterations": 8, "offset_model": "skew_compensated"},
         "record": {"measurements": True},
