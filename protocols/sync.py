@@ -30,7 +30,8 @@ disagreement (issue 11: at the centroid, minutes old, it carried the estimates' 
 that age, +116 µs on des-rwp50); ``centroid`` keeps the fit's best-determined instant (static,
 settled networks: compare-grid, where τ*'s per-pair mix follows the fit's own skew error and
 cost 1.5×); ``min_variance`` minimises the offset's variance at its use (the next update's
-period) with the disagreement's excess pooled over the node's pairs.
+period) with the disagreement's excess pooled over the node's pairs (under mobility, des-rwp50,
+which uses it: 10–13 µs better than ``tau_star``, paired; on compare-grid 5 µs worse than the centroid).
 Clock steps (issue 24): when a session closes, its two-way offset is compared with the
 prediction of the pair's fit of the rounds held before it (``PairHistory.add_checked``,
 ``protocols.pairwise.jump_test``); beyond max(k·σ̂ + slack, ``jump_s``) the history before

@@ -186,18 +186,18 @@ def test_compare_grid_reads_at_the_centroid_and_that_is_no_worse_than_tau_star()
     assert mean <= 2 * se, (mean, se)
 
 
-def test_des_rwp50_keeps_tau_star_no_worse_than_the_centroid() -> None:
+def test_des_rwp50_reads_min_variance_no_worse_than_tau_star_or_the_centroid() -> None:
     """des-rwp50 cut to 10 nodes in 250 m × 250 m, 24 updates, steady t ≥ 100 s, 3 paired runs:
-    RMSE_tau_star − RMSE_centroid per run has mean ≤ 2 SE (one-sided). Safe: at full scale
-    (50 nodes, 4 runs of 600 s) −114 ± 13 µs; at 12 nodes, 6 runs, 30 updates: −38 ± 36 µs; these
-    3 runs: −3.8 ± 52 µs (a guard against a regression of the issue-11 size, +116 µs, at full
-    scale; small gaps are not resolved here)."""
-    assert netsim.load_scenario("des-rwp50").section("sync")["offset_at"] == "tau_star"
-    mean, se = _no_worse(
-        _rmse("des-rwp50", RWP_SMALL, "tau_star", 3, 100.0),
-        _rmse("des-rwp50", RWP_SMALL, "centroid", 3, 100.0),
-    )
-    assert mean <= 2 * se, (mean, se)
+    RMSE_min_variance − RMSE_other per run has mean ≤ 2 SE (one-sided) against tau_star and the
+    centroid. Safe: at full scale (50 nodes, 4 runs of 600 s) min_variance − tau_star is −13 ± 3 µs
+    and tau_star − centroid −114 ± 13 µs; these 3 runs: min_variance − tau_star +2.7 ± 15.6 µs (a
+    guard against a regression of the issue-11 size, +116 µs, at full scale; small gaps are not
+    resolved here)."""
+    assert netsim.load_scenario("des-rwp50").section("sync")["offset_at"] == "min_variance"
+    mine = _rmse("des-rwp50", RWP_SMALL, "min_variance", 3, 100.0)
+    for other in ("tau_star", "centroid"):
+        mean, se = _no_worse(mine, _rmse("des-rwp50", RWP_SMALL, other, 3, 100.0))
+        assert mean <= 2 * se, (other, mean, se)
 
 
 def test_an_unknown_rule_is_refused() -> None:

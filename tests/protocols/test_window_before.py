@@ -72,10 +72,11 @@ def test_the_window_defaults_are_no_worse_than_one_session_on_des_rwp50() -> Non
     old), carried the estimates' relative skew error × its age (seen 400 ± 16 µs against
     284 ± 8 µs), and no pair measured before its second session. Bound: the paired
     difference d = RMSE_defaults − RMSE_window1 per run has mean ≤ 2 SE(d) (one-sided,
-    ~2.5 % false alarm if the two were equal; seen mean d = +4.7 µs, SE 7.6; the regression gave
-    +116 µs, > 10 SE). In the last 50 s, where the transient has decayed and the window's
-    ppb-level skews pay, the defaults must be at least 1.25× better (RMS over runs; seen 65 vs
-    105 µs, 1.6×; the regression: ≈ 200 µs).
+    ~2.5 % false alarm if the two were equal; seen mean d = −16.0 µs, SE 7.8, with des-rwp50's
+    offset_at = min_variance; +4.7 ± 7.6 at tau_star; the regression gave +116 µs, > 10 SE). In the
+    last 50 s, where the transient has decayed and the window's ppb-level skews pay, the defaults
+    must be at least 1.25× better (RMS over runs; seen 50 vs 105 µs, 2.1×; 65 at tau_star; the
+    regression: ≈ 200 µs).
     """
     new = _per_run({})
     one = _per_run({"sync.window": 1, "sync.fit": "ls"})
