@@ -272,24 +272,11 @@ class Channel:
             return
         sends = self._sends
         sends.heads += (self._run, now, src, message.kind, targets)
-        active = [w for w in self._windows if w.active(now)]
+        active = self.active_windows(now)
         for dst in targets:
-            delay = next(self.link(src, dst))
-            windows = [w for w in active if w.affected(src, dst, now)]
-            cause = "loss" if delay == LOST else ""
-            bursts = [w.p for w in windows if w.kind == "loss_burst"]
-            if bursts:  # the window's loss probability replaces the model's
-                gen = self._burst_stream(src, dst)
-                if gen.random() < max(bursts):
-                    cause = "burst"
-                else:
-                    cause = ""
-                    if delay == LOST:  # the link stream kept no delay for it: draw one on the burst stream
-                        delay = float(self.delay.sample(gen, 1)[0])
-            if any(w.kind == "blackout" for w in windows):
-                cause = "blackout"
+            cause, delay, spike_s = self.link_verdict(src, dst, now, active)
             if not cause:
-                delay += sum(w.extra_s for w in windows if w.kind == "delay_spike")
+                delay += spike_s
             if self._is_down(dst, now, now + delay if not cause else now):
                 cause = "down"
             if cause:
@@ -301,6 +288,42 @@ class Channel:
                 env.schedule(delivery, NORMAL, delay)  # type: ignore[arg-type]
         if len(sends.rows) >= sends.limit:
             sends.pack()
+
+
+    def active_windows(self, now: float) -> list[Window]:
+        """The fault windows open at ``now``."""
+        return [w for w in self._windows if w.active(now)]
+
+    def link_verdict(self, src: int, dst: int, now: float, active: list[Window]) -> tuple[str, float, float]:
+        """One message on src → dst at ``now`` under the ``active`` windows, before the down check:
+        (cause: "" | loss | burst | blackout, the link's delay, the delay spikes' extra s). The link
+        stream is consumed once; a burst draws on its own stream (``netsim.radio``'s path shares this)."""
+        delay = next(self.link(src, dst))
+        windows = [w for w in active if w.affected(src, dst, now)]
+        cause = "loss" if delay == LOST else ""
+        bursts = [w.p for w in windows if w.kind == "loss_burst"]
+        if bursts:  # the window's loss probability replaces the model's
+            gen = self._burst_stream(src, dst)
+            if gen.random() < max(bursts):
+                cause = "burst"
+            else:
+                cause = ""
+                if delay == LOST:  # the link stream kept no delay for it: draw one on the burst stream
+                    delay = float(self.delay.sample(gen, 1)[0])
+        if any(w.kind == "blackout" for w in windows):
+            cause = "blackout"
+        spike_s = sum(w.extra_s for w in windows if w.kind == "delay_spike") if not cause else 0.0
+        return cause, delay, spike_s
+
+    def is_down(self, node: int, t_send: float, t_arrive: float) -> bool:
+        """Whether ``node`` is down now or over [t_send, t_arrive]'s ends (``plan_down``)."""
+        return self._is_down(node, t_send, t_arrive)
+
+    def set_radio(self, radio: Any) -> None:
+        """Send through ``radio`` (a ``netsim.medium.RadioPath``): its ``send`` replaces this one's
+        for this channel (the default path stays as it is, with no test per message)."""
+        self.radio = radio
+        self.send = radio.send  # type: ignore[method-assign]
 
 
 def _verdicts(lost: np.ndarray, delay: np.ndarray) -> list[float]:

@@ -258,6 +258,16 @@ class Node:
         else:
             self.unhandled += 1
 
+    def _deliver_stamped(self, message: Message, rx_local_s: float) -> None:
+        """``_deliver`` with a receive timestamp taken by the radio (a ``mac`` stamp, ``netsim.medium``)."""
+        app = self._handlers.get(message.kind)
+        if app is not None and self.up:
+            app.on_message(message, rx_local_s)
+        elif not self.up:
+            self.dropped_down += 1
+        else:
+            self.unhandled += 1
+
     # -- the clock ------------------------------------------------------------
     def local_s(self) -> float:
         """This node's counter now, τ(t): exact (no jitter, no resolution), what timer targets are in."""

@@ -12,8 +12,10 @@ Tables and columns (units in seconds):
   kind, lost, cause — one row per (message, receiver); a unicast to a node that is not a
   neighbour at send time is a lost row (cause ``range``). ``cause``: "" delivered,
   ``loss`` (the loss model), ``range`` (unreachable), ``down`` (the receiver crashed),
-  ``blackout`` or ``burst`` (a fault window, ``netsim.faults``). A message a down node
-  would send is not sent: no row.
+  ``blackout`` or ``burst`` (a fault window, ``netsim.faults``); with ``channel.mac = "csma"``
+  (``netsim.medium``) also ``collision`` (another frame overlapped it at the receiver),
+  ``access`` (CSMA gave up: lost for every receiver) and ``half_duplex`` (the receiver was
+  transmitting). A message a down node would send is not sent: no row.
 * ``measurements``: run, t, u, v, quantity, zeta, truth, rounds.
 * ``estimates``: run, node, quantity, k, t, estimate, truth, error, epoch (the node's life: 0
   before its first crash, e after its e-th recovery; k counts within an epoch).
@@ -61,7 +63,11 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
         Column("dst", "int64", "receiver id"),
         Column("kind", "category", "message kind"),
         Column("lost", "bool", "dropped by the loss model or unreachable"),
-        Column("cause", "category", '"" delivered | loss | range | down | blackout | burst'),
+        Column(
+            "cause",
+            "category",
+            '"" delivered | loss | range | down | blackout | burst | collision | access | half_duplex',
+        ),
     ),
     "measurements": (
         Column("run", "int64", "Monte Carlo run index"),
@@ -226,7 +232,7 @@ class Table:
         return pd.DataFrame(data)
 
 
-CAUSES = ("", "loss", "range", "down", "blackout", "burst")  # messages.cause, by its code in ``Sends``
+CAUSES = ("", "loss", "range", "down", "blackout", "burst", "collision", "access", "half_duplex")  # messages.cause, by its code in ``Sends``
 CAUSE_CODE = {cause: code for code, cause in enumerate(CAUSES)}
 # a lost row's value in ``Sends.rows``: −code
 LOST_AS = {cause: -float(code) for code, cause in enumerate(CAUSES) if code}

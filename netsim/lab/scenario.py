@@ -29,7 +29,9 @@ Top-level ``description`` (text) and these tables (units in the key names):
   offset_at (tau_star | centroid | min_variance: where a window's offset is read, ``offset_instant``).
   jump_s (clock-step detection's floor, s; 0 = off; ``protocols.sync``).
 * ``channel`` (des): delay = {kind = constant|uniform|exponential|gamma|truncnormal, …},
-  loss = {kind = none|bernoulli|gilbert_elliott, …}.
+  loss = {kind = none|bernoulli|gilbert_elliott, …}; timestamp = app|mac, mac = none|csma,
+  ``[channel.radio]`` (the delay parts, frame sizes, CSMA parameters) and ``[channel.asymmetry]``
+  (``netsim.lab.radiospec``).
 * ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
   change_interval_s, bounds_ppm} (or none).
 * ``record``: messages, measurements, topology (true/false per table); estimates (true |
@@ -85,7 +87,7 @@ from netsim.clock import Drift
 from netsim.delay import (
     DelayModel,
 )
-from netsim.lab import faultspec, protocol_tables, recording, topologies
+from netsim.lab import faultspec, protocol_tables, radiospec, recording, topologies
 from netsim.lab.fields import (
     DELAYS,
     LOSSES,
@@ -103,6 +105,7 @@ from netsim.lab.fields import (
     thaw,
 )
 from netsim.loss import LossModel
+from netsim.radio import Radio
 from netsim.topology import ReplicatedTopology
 from netsim.validate import (
     MAX_EVENTS,
@@ -145,7 +148,12 @@ DEFAULTS: dict[str, Any] = {
     "faults": [],  # an array of tables: netsim.lab.faultspec
 }
 # keys a table accepts beyond its defaults (absent unless given: the default is derived)
-_OPTIONAL = {"network": {"nodes"}, "run": {"duration_s"}, "record": {"sample_s", "every_k", "nodes"}}
+_OPTIONAL = {
+    "network": {"nodes"},
+    "run": {"duration_s"},
+    "record": {"sample_s", "every_k", "nodes"},
+    "channel": set(radiospec.KEYS),  # absent unless given: today's path (netsim.lab.radiospec)
+}
 _ENGINES = ("des", "fast")
 
 
@@ -260,9 +268,10 @@ def _validate(m: dict[str, Any], n: int) -> None:
             f"estimator.iteration_s = {est['iteration_s']:g} s"
         )
     ch = check_table("channel", m["channel"])
-    check_keys("channel", ch, {"delay", "loss"})
+    check_keys("channel", ch, {"delay", "loss", *radiospec.KEYS})
     build_model("channel.delay", ch["delay"], DELAYS)
     build_model("channel.loss", ch["loss"], LOSSES)
+    radiospec.radio(ch, n, m["topology"])
     clk = m["clocks"]
     check_nonnegative("clocks.resolution_s", clk["resolution_s"], maximum=MAX_TIME_S, unit=" s")
     check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"], maximum=MAX_TIME_S, unit=" s")
@@ -538,6 +547,10 @@ class Scenario:
 
     def loss_model(self) -> LossModel:
         return build_model("channel.loss", self.spec["channel"]["loss"], LOSSES)
+
+    def radio(self) -> Radio | None:
+        """The radio path's parts, timestamps and MAC (``netsim.lab.radiospec``); None: today's channel."""
+        return radiospec.radio(self.spec["channel"], self.n_nodes, self.spec["topology"])
 
     def drift(self) -> Drift | None:
         return drift_model(self.spec["clocks"]["drift"])

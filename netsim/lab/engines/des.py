@@ -36,6 +36,7 @@ from netsim.faults import schedule as schedule_faults
 from netsim.lab import faultspec, recording
 from netsim.lab.recording import RowFilter
 from netsim.lab.scenario import Scenario
+from netsim.medium import RadioPath
 from netsim.node import Application, NodeInfo
 
 if TYPE_CHECKING:
@@ -174,6 +175,9 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     if where is not None:
         channel.set_positions(where)
     world = World(clocks, topology, channel, run=run, trace=trace)
+    radio = scenario.radio()
+    if radio is not None:  # timestamps, parts, asymmetry, CSMA: the radio path (netsim.medium)
+        channel.set_radio(RadioPath(channel, radio, rng.child(ss, "radio")))
     plan = faultspec.specs(scenario.section("faults"), region=_regions(scenario, ss))
     stepped = frozenset(f.node for _, f in plan if isinstance(f, ClockStep | FrequencyStep))
     recorder = _Recorder(world, scenario, clocks, drift, refs, scenario.truth(skew_ppm, offset_s), stepped)
