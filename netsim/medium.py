@@ -28,7 +28,8 @@ backoffs ("mac", u), a directed link's reception, receive and receive jitter ("r
 u, v) and its asymmetry ("asymmetry", u, v) — all under the channel's seed.
 
 What an error budget needs: ``radio`` (the parts' models: ``Radio.variance``) and, with
-``keep_parts=True``, ``parts``: per delivered (message, receiver) one ``Parts`` row.
+``keep_parts=True``, ``parts``: per delivered (message, receiver) one ``Parts`` row (and
+``frames``: per frame the medium put on the air, its sender, send time, start and end).
 """
 
 from __future__ import annotations
@@ -122,6 +123,8 @@ class RadioPath:
         self._rx_family = rng.Family(seed, "radio_rx")
         self._asym: dict[tuple[int, int], float] = {}
         self.parts: list[Parts] | None = [] if keep_parts else None
+        # with keep_parts, per frame put on the air: (src, t_app, t_start, t_end)
+        self.frames: list[tuple[int, float, float, float]] | None = [] if keep_parts else None
         csma = radio.csma
         self.csma = csma
         if csma is not None:
@@ -307,6 +310,8 @@ class RadioPath:
         frame.t_start = now + csma.turnaround_s
         frame.t_end = frame.t_start + self.radio.airtime_s(message.kind)
         self._air.append(frame)
+        if self.frames is not None:
+            self.frames.append((src, frame.t_app, frame.t_start, frame.t_end))
         self._at(frame, frame.t_end, self._end)
 
     def _give_up(self, frame: _Frame, hears: Any) -> None:
