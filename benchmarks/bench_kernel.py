@@ -14,6 +14,10 @@ per second per node (random phase), 10 % of receptions dropped, each delivery co
 and its timestamps kept as our beacon keeps them; its delay is its own (distance / 10⁶ s).
 It is installed by this benchmark only, into a temporary directory (``pip install
 --target``), never as a dependency; if that fails, one line says so and the rest runs.
+The shared medium's cost: the same network, beacons at random phases (the demo's all fire at
+1 s of their clocks: a collision storm each second), with ``channel.mac = "csma"``
+(``netsim.medium``: 802.15.4 CSMA-CA, collisions; the radio's default parts) against the
+default independent links, in CPU µs per delivered message (target ≤ 2×).
 Last line: ``ratio: <delivered msgs/s ÷ raw timeout resumes/s>`` (target ≥ 0.5).
 """
 
@@ -29,7 +33,16 @@ from typing import Any
 
 import simpy
 
-from netsim.lab.demo import build_demo, random_geometric_points
+from netsim import rng
+from netsim.channel import Channel
+from netsim.clock import Clock
+from netsim.delay import ExponentialDelay
+from netsim.lab.demo import build_demo, random_geometric_points, random_geometric_topology
+from netsim.loss import BernoulliLoss
+from netsim.world import World
+from protocols.beacon import Beacon
+from netsim.medium import RadioPath
+from netsim.radio import Csma, Radio
 
 WSNSIMPY = "wsnsimpy==1.0.1"
 
@@ -63,6 +76,26 @@ def kernel_rate(duration_s: float, mean_degree: float) -> tuple[float, int, floa
     elapsed = _clock() - start
     delivered = int((~world.trace.to_frame("messages")["lost"]).sum())
     return delivered / elapsed, delivered, degree
+
+
+def mac_cost(duration_s: float, mac: str) -> tuple[float, int]:
+    """CPU µs per delivered message on the 100-node beaconing network, and how many, under ``mac``:
+    "none" (the default channel: independent links) or "csma" (the shared medium)."""
+    topology = random_geometric_topology(100, 8.0, seed=1)
+    draw = rng.generator(1, "clocks")
+    clocks = [Clock(s, o) for s, o in zip(draw.uniform(-50.0, 50.0, 100).tolist(), draw.uniform(0.0, 1.0, 100).tolist())]
+    channel = Channel(ExponentialDelay(1e-3, 1e-4), BernoulliLoss(0.1), seed=rng.seed_sequence(1, "channel"))
+    world = World(clocks, topology, channel)
+    phases = draw.uniform(0.0, 1.0, 100).tolist()  # beacons at random phases (the demo's all fire at 1 s)
+    for node, phase in zip(world.nodes, phases):
+        node.attach(Beacon(1.0, first_local_s=node.local_s() + phase))
+    if mac == "csma":
+        channel.set_radio(RadioPath(channel, Radio(csma=Csma()), rng.seed_sequence(1, "radio")))
+    start = _clock()
+    world.run(duration_s)
+    elapsed = _clock() - start
+    delivered = int((~world.trace.to_frame("messages")["lost"]).sum())
+    return elapsed / delivered * 1e6, delivered
 
 
 def install_wsnsimpy(target: str) -> Any:
@@ -150,6 +183,11 @@ def main() -> None:
     print(f"kernel, mean degree {sparse_degree:.2f}: {sparse:,.0f} delivered msgs/s")
     for line in wsnsimpy_lines(args.duration_s, best_kernel):
         print(line)
+    costs = {mac: min(mac_cost(args.duration_s / 2, mac)[0] for _ in range(args.repeats)) for mac in ("none", "csma")}
+    print(
+        f"mac csma vs none: {costs['csma']:.1f} vs {costs['none']:.1f} CPU µs per delivered message "
+        f"({costs['csma'] / costs['none']:.2f}×, target ≤ 2×)"
+    )
     print(f"raw SimPy timeout resumes: {best_raw:,.0f} /s")
     print(f"ratio: {best_kernel / best_raw:.3f}")
 

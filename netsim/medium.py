@@ -45,6 +45,7 @@ from simpy.events import NORMAL
 
 from netsim import rng
 from netsim.channel import BROADCAST, LOST, Channel, Message, _Delivery
+from netsim.delay import BLOCK
 from netsim.radio import Radio, propagation_s
 from netsim.trace import LOST_AS
 from netsim.validate import ConfigError
@@ -52,6 +53,13 @@ from netsim.validate import ConfigError
 __all__ = ["Parts", "RadioPath"]
 
 _SEVERE = ("down", "blackout", "burst")  # fault causes that take precedence over the medium's
+_DOWN = LOST_AS["down"]
+_REACH_S = 1e-4  # a frame's verdict looks at frames overlapping it within this (propagation over 30 km)
+_NONE: dict[int, Any] = {}
+
+
+def _disjoint(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
+    return set(a).isdisjoint(b)
 
 
 class Parts(NamedTuple):
@@ -70,6 +78,23 @@ class Parts(NamedTuple):
     spike: float
     jitter_tx: float
     jitter_rx: float
+
+
+class Backoffs:
+    """A node's backoff draws: ``slots(be)`` uniform on {0, …, 2^be − 1}, as ⌊U·2^be⌋ from blocks of
+    uniforms (one numpy call per ``BLOCK`` backoffs, not one per backoff)."""
+
+    __slots__ = ("_gen", "_block")
+
+    def __init__(self, gen: np.random.Generator) -> None:
+        self._gen, self._block = gen, []
+
+    def slots(self, be: int) -> int:
+        block = self._block
+        if not block:
+            block = self._block = self._gen.random(BLOCK).tolist()
+            block.reverse()  # popped from the end: the block's first draw first
+        return int(block.pop() * (1 << be))
 
 
 class _Event:
@@ -116,10 +141,14 @@ class RadioPath:
         self._mac_stamps = radio.timestamp == "mac"
         if self._mac_stamps and any(not hasattr(n, "_deliver_stamped") for n in self._nodes):
             raise ConfigError("timestamp = 'mac' needs the channel's receivers to be Node._deliver")
-        if self._mac_stamps:
-            self._stamped = [(self._deliver_mac,)] * len(self._nodes)
+        self._stamped = (self._deliver_mac,)
+        self._sfd_s = radio.sfd_s
+        self._airtimes: dict[str, float] = {}
+        self._plans: dict[Any, tuple[tuple[int, ...], list[Any]]] = {}  # src or (src, dst) → (targets, _plan)
+        self._plain = not self._mac_stamps and not keep_parts  # the inlined loop applies
         self._tx: dict[int, Iterator[tuple[float, float]]] = {}
-        self._rx: dict[tuple[int, int], Iterator[tuple[float, float, float]]] = {}
+        # src → dst → (receive-side draws, asymmetry)
+        self._rx: dict[int, dict[int, tuple[Iterator[tuple[float, float, float]], float]]] = {}
         self._rx_family = rng.Family(seed, "radio_rx")
         self._asym: dict[tuple[int, int], float] = {}
         self.parts: list[Parts] | None = [] if keep_parts else None
@@ -128,7 +157,7 @@ class RadioPath:
         csma = radio.csma
         self.csma = csma
         if csma is not None:
-            self._mac: dict[int, np.random.Generator] = {}
+            self._mac: dict[int, Backoffs] = {}
             self._busy: set[int] = set()
             self._queued: dict[int, deque[_Frame]] = {}
             self._air: list[_Frame] = []  # frames on the air, about to be, or recently ended
@@ -144,11 +173,11 @@ class RadioPath:
             stream = self._tx[src] = self.radio.tx_draws(rng.generator(self._seed, "radio_tx", src))
         return next(stream)
 
-    def _rx_draw(self, src: int, dst: int) -> tuple[float, float, float]:
-        stream = self._rx.get((src, dst))
-        if stream is None:
-            stream = self._rx[src, dst] = self.radio.rx_draws(self._rx_family.generator(src, dst))
-        return next(stream)
+    def _rx_link(self, src: int, dst: int) -> tuple[Iterator[tuple[float, float, float]], float]:
+        """The directed link's receive-side draws and asymmetry, made on first use."""
+        out = self._rx.setdefault(src, {})
+        link = out[dst] = (self.radio.rx_draws(self._rx_family.generator(src, dst)), self.asymmetry_s(src, dst))
+        return link
 
     def asymmetry_s(self, src: int, dst: int) -> float:
         """The directed link's constant extra delay (s)."""
@@ -162,32 +191,71 @@ class RadioPath:
         channel = self.channel
         return propagation_s(channel.distance_m(src, dst, t)) if channel.positions is not None else 0.0
 
-    # -- delivery ------------------------------------------------------------------
-    def _arrive(
-        self, message: Message, dst: int, t_app: float, send_s: float, t_start: float, jitter_tx: float
-    ) -> tuple[float, Any]:
-        """The frame from ``t_start`` reaching ``dst``'s application: (time, what to schedule)."""
-        src, radio = message.src, self.radio
-        airtime = radio.airtime_s(message.kind)
-        prop = self._propagation(src, dst, t_start)
-        asym = self.asymmetry_s(src, dst)
-        reception, receive, jitter_rx = self._rx_draw(src, dst)
-        t_deliver = t_start + airtime + prop + asym + reception + receive
-        if self.parts is not None:
-            access = t_start - t_app - send_s
-            self.parts.append(
-                Parts(src, dst, t_app, send_s, access, airtime, prop, reception, receive, asym, 0.0, jitter_tx, jitter_rx)
-            )
-        if self._mac_stamps:
-            t_sfd_tx = t_start + radio.sfd_s
-            value = (message, t_app, t_sfd_tx, t_sfd_tx + prop + asym, jitter_rx - jitter_tx)
-            return t_deliver, (self._stamped[dst], value)
-        return t_deliver, (self.channel._callbacks[dst], message)
+    def _plan(self, src: int, targets: tuple[int, ...], key: Any) -> list[tuple[int, Any, Any, float, Any]]:
+        """Per target of ``src``: (its id, link stream, receive-side draws, asymmetry, delivery callbacks),
+        kept under ``key`` (src for a broadcast, (src, dst) for a unicast) while the topology hands
+        out the same neighbour tuple (as the channel's plans)."""
+        plan = self._plans.get(key)
+        if plan is None or plan[0] != targets:
+            rx = self._rx.get(src, _NONE)
+            entries = []
+            for dst in targets:
+                draws_asym = rx.get(dst) or self._rx_link(src, dst)
+                entries.append((dst, self.channel.link(src, dst), *draws_asym, self.channel._callbacks[dst]))
+            plan = self._plans[key] = (targets, entries)
+        return plan[1]
 
-    def _schedule(self, t: float, entry: tuple[Any, Any]) -> None:
-        delivery = _Delivery()
-        delivery.callbacks, delivery._value = entry
+    def _airtime(self, kind: str) -> float:
+        airtime = self._airtimes.get(kind)
+        if airtime is None:
+            airtime = self._airtimes[kind] = self.radio.airtime_s(kind)
+        return airtime
+
+    # -- delivery ------------------------------------------------------------------
+    def _land(
+        self,
+        message: Message,
+        dst: int,
+        t_app: float,
+        send_s: float,
+        t_start: float,
+        jitter_tx: float,
+        spike_s: float,
+        t_judged: float,
+        rows: list[float],
+    ) -> None:
+        """The frame sent from ``t_start`` reaches ``dst``'s application: its row, its delivery (or
+        ``down``, if the receiver is down when the frame is judged or when it arrives)."""
+        src = message.src
+        link = self._rx.get(src, _NONE).get(dst)
+        if link is None:
+            link = self._rx_link(src, dst)
+        draws, asym = link
+        reception, receive, jitter_rx = next(draws)
+        airtime = self._airtime(message.kind)
+        channel = self.channel
+        prop = propagation_s(channel.distance_m(src, dst, t_start)) if channel.positions is not None else 0.0
+        t = t_start + airtime + prop + asym + reception + receive + spike_s
+        if channel._faulty and channel._is_down(dst, t_judged, t):
+            rows.append(_DOWN)
+            return
+        rows.append(t - t_app)
+        if self.parts is not None:
+            self.parts.append(
+                Parts(
+                    src, dst, t_app, send_s, t_start - t_app - send_s, airtime, prop,
+                    reception, receive, asym, spike_s, jitter_tx, jitter_rx,
+                )  # fmt: skip
+            )
         env = self._env
+        if self._mac_stamps:
+            t_sfd_tx = t_start + self._sfd_s
+            delivery: Any = _Stamped()
+            delivery.callbacks, delivery._dst = self._stamped, dst
+            delivery._value = (message, t_app, t_sfd_tx, t_sfd_tx + prop + asym, jitter_rx - jitter_tx)
+        else:
+            delivery = _Delivery()
+            delivery.callbacks, delivery._value = channel._callbacks[dst], message
         heappush(env._queue, (t, NORMAL, next(env._eid), delivery))
 
     def _deliver_mac(self, event: Any) -> None:
@@ -208,71 +276,60 @@ class RadioPath:
             return
         send_s, jitter_tx = self._tx_draw(src)
         sends = channel._sends
+        rows = sends.rows
         sends.heads += (channel._run, now, src, message.kind, targets)
-        active = channel.active_windows(now) if channel._windows else []
-        faulty = channel._faulty
-        for dst in targets:
-            cause, access, spike = channel.link_verdict(src, dst, now, active)
-            if not cause:
-                t_deliver, entry = self._arrive(message, dst, now, send_s, now + send_s + access, jitter_tx)
-                t_deliver += spike
-                if faulty and channel.is_down(dst, now, t_deliver):
-                    cause = "down"
-            if cause:
-                sends.rows.append(LOST_AS[cause])
-            else:
-                sends.rows.append(t_deliver - now)
-                self._deliver_at(t_deliver, entry, dst, spike)
-        if len(sends.rows) >= sends.limit:
-            sends.pack()
-
-    def _deliver_at(self, t: float, entry: tuple[Any, Any], dst: int, spike: float) -> None:
-        if spike and self.parts is not None:
-            self.parts[-1] = self.parts[-1]._replace(spike=spike)
-        if self._mac_stamps:
-            callbacks, value = entry
-            delivery = _Stamped()
-            delivery.callbacks, delivery._value, delivery._dst = callbacks, value, dst
-            env = self._env
-            heappush(env._queue, (t, NORMAL, next(env._eid), delivery))
+        if channel._faulty:
+            active = channel.active_windows(now)
+            for dst in targets:
+                cause, access, spike = channel.link_verdict(src, dst, now, active)
+                if cause:
+                    rows.append(_DOWN if channel._is_down(dst, now, now) else LOST_AS[cause])
+                else:
+                    self._land(message, dst, now, send_s, now + send_s + access, jitter_tx, spike, now, rows)
         else:
-            self._schedule(t, entry)
+            link = channel.link
+            for dst in targets:
+                access = next(link(src, dst))
+                if access == -1.0:  # LOST
+                    rows.append(access)
+                else:
+                    self._land(message, dst, now, send_s, now + send_s + access, jitter_tx, 0.0, now, rows)
+        if len(rows) >= sends.limit:
+            sends.pack()
 
     # -- mac = "csma": the shared medium -------------------------------------------------
     def _send_csma(self, message: Message) -> None:
-        env = self._env
-        now = env._now
+        """The application sends: the frame enters its node's send queue (FIFO: the send part and
+        the MAC serve one frame at a time); an idle node starts its CSMA after the send part."""
+        now = self._env._now
         frame = _Frame()
-        frame.src, frame.message, frame.t_app = message.src, message, now
-        frame.send_s, frame.jitter_tx = self._tx_draw(message.src)
-        self._at(frame, now + frame.send_s, self._mac_in)
+        src = message.src
+        frame.src, frame.message, frame.t_app = src, message, now
+        frame.send_s, frame.jitter_tx = self._tx_draw(src)
+        if src in self._busy:
+            self._queued.setdefault(src, deque()).append(frame)
+        else:
+            self._busy.add(src)
+            self._start_csma(frame, now + frame.send_s)
 
     def _at(self, frame: _Frame, t: float, handler: Any) -> None:
         frame.callbacks = (handler,)
         env = self._env
         heappush(env._queue, (t, NORMAL, next(env._eid), frame))
 
-    def _mac_in(self, frame: _Frame) -> None:
-        """The frame reaches its sender's MAC (after the send part): queued behind a busy MAC."""
-        src = frame.src
-        if src in self._busy:
-            self._queued.setdefault(src, deque()).append(frame)
-            return
-        self._busy.add(src)
-        self._start_csma(frame)
-
-    def _start_csma(self, frame: _Frame) -> None:
+    def _start_csma(self, frame: _Frame, t: float) -> None:
+        """CSMA-CA from ``t`` (the frame in the MAC): NB = 0, BE = macMinBE, the first backoff."""
         frame.nb, frame.be = 0, self.csma.min_be  # type: ignore[union-attr]
-        self._backoff(frame)
+        self._backoff(frame, t)
 
-    def _backoff(self, frame: _Frame) -> None:
+    def _backoff(self, frame: _Frame, t: float) -> None:
         csma = self.csma
         assert csma is not None
-        gen = self._mac.get(frame.src)
-        if gen is None:
-            gen = self._mac[frame.src] = rng.generator(self._seed, "mac", frame.src)
-        slots = int(gen.integers(0, 1 << frame.be))
-        self._at(frame, self._env._now + slots * csma.unit_backoff_s + csma.cca_s, self._cca)
+        backoffs = self._mac.get(frame.src)
+        if backoffs is None:
+            backoffs = self._mac[frame.src] = Backoffs(rng.generator(self._seed, "mac", frame.src))
+        slots = backoffs.slots(frame.be)
+        self._at(frame, t + slots * csma.unit_backoff_s + csma.cca_s, self._cca)
 
     def _cca(self, frame: _Frame) -> None:
         """The clear-channel assessment over [now − cca_s, now] ends: transmit, back off or give up."""
@@ -298,7 +355,7 @@ class RadioPath:
                 self._give_up(frame, hears)
                 return
             frame.be = min(frame.be + 1, csma.max_be)
-            self._backoff(frame)
+            self._backoff(frame, now)
             return
         message = frame.message
         audience = hears if type(hears) is tuple else tuple(hears)
@@ -308,7 +365,7 @@ class RadioPath:
         else:
             frame.targets = (message.dst,)  # out of range: a row with cause range, the frame still sent
         frame.t_start = now + csma.turnaround_s
-        frame.t_end = frame.t_start + self.radio.airtime_s(message.kind)
+        frame.t_end = frame.t_start + self._airtime(message.kind)
         self._air.append(frame)
         if self.frames is not None:
             self.frames.append((src, frame.t_app, frame.t_start, frame.t_end))
@@ -331,49 +388,77 @@ class RadioPath:
         self._next(frame.src)
 
     def _next(self, src: int) -> None:
+        """The MAC is done with a frame: the next queued one (after its own send part) or idle."""
         queued = self._queued.get(src)
         if queued:
-            self._start_csma(queued.popleft())
+            frame = queued.popleft()
+            now = self._env._now
+            t_mac = frame.t_app + frame.send_s
+            self._start_csma(frame, t_mac if t_mac > now else now)
         else:
             self._busy.discard(src)
 
     def _end(self, frame: _Frame) -> None:
         """The frame's last bit left: every receiver's verdict, its row and its delivery."""
-        channel, csma = self.channel, self.csma
-        assert csma is not None
+        channel = self.channel
         now, src, message = self._env._now, frame.src, frame.message
         t_start, t_app = frame.t_start, frame.t_app
-        cutoff = now - self._keep_s
-        air = self._air = [g for g in self._air if g.t_end >= cutoff]
-        overlapping = [g for g in air if g is not frame and g.t_start < now + 1e-3 and g.t_end > t_start - 1e-3]
+        air = self._air
+        if len(air) > 1:
+            cutoff = now - self._keep_s
+            if air[0].t_end < cutoff:
+                air = self._air = [g for g in air if g.t_end >= cutoff]
+            reach = _REACH_S
+            overlapping = [g for g in air if g is not frame and g.t_start < now + reach and g.t_end > t_start - reach]
+            if overlapping:  # only frames a receiver of this one hears, or sent by one of them
+                audience = frame.audience
+                overlapping = [g for g in overlapping if g.src in audience or not _disjoint(audience, g.audience)]
+        else:
+            overlapping = []
         targets = frame.targets
         sends = channel._sends
+        rows = sends.rows
         sends.heads += (channel._run, t_app, src, message.kind, targets)
-        active = channel.active_windows(t_start) if channel._windows else []
-        faulty, positions = channel._faulty, channel.positions is not None
-        in_range = message.dst == BROADCAST or message.dst in frame.audience
-        for dst in targets:
-            if not in_range:
-                sends.rows.append(LOST_AS["range"])
-                continue
-            cause, _, spike = channel.link_verdict(src, dst, t_start, active)
-            if cause not in _SEVERE and overlapping:
-                medium = self._medium_verdict(frame, dst, overlapping, positions)
-                if medium:
-                    cause = medium
-            if not cause:
-                t_deliver, entry = self._arrive(message, dst, t_app, frame.send_s, t_start, frame.jitter_tx)
-                t_deliver += spike
-                if faulty and channel.is_down(dst, t_start, t_deliver):
-                    cause = "down"
-            elif faulty and cause != "down" and channel.is_down(dst, t_start, t_start):
-                cause = "down"
-            if cause:
-                sends.rows.append(LOST_AS[cause])
-            else:
-                sends.rows.append(t_deliver - t_app)
-                self._deliver_at(t_deliver, entry, dst, spike)
-        if len(sends.rows) >= sends.limit:
+        if message.dst != BROADCAST and message.dst not in frame.audience:
+            rows.append(LOST_AS["range"])
+        elif channel._faulty or not self._plain or channel.positions is not None:
+            active = channel.active_windows(t_start) if channel._windows else []
+            positions = channel.positions is not None
+            for dst in targets:
+                if channel._faulty:
+                    cause, _, spike = channel.link_verdict(src, dst, t_start, active)
+                else:
+                    cause, spike = ("loss" if next(channel.link(src, dst)) == -1.0 else ""), 0.0
+                if cause not in _SEVERE and overlapping:
+                    cause = self._medium_verdict(frame, dst, overlapping, positions) or cause
+                if cause:
+                    rows.append(_DOWN if channel._faulty and channel._is_down(dst, t_start, t_start) else LOST_AS[cause])
+                else:
+                    self._land(message, dst, t_app, frame.send_s, t_start, frame.jitter_tx, spike, t_start, rows)
+        else:  # no faults, app stamps, no positions: the same verdicts, inlined
+            env = self._env
+            queue, eid = env._queue, env._eid
+            t_air = t_start + self._airtime(message.kind)
+            key = src if message.dst == BROADCAST else (src, message.dst)
+            for dst, link, draws, asym, callbacks in self._plan(src, targets, key):
+                if next(link) == -1.0:  # LOST: the loss model
+                    if overlapping:
+                        rows.append(LOST_AS[self._medium_verdict(frame, dst, overlapping, False) or "loss"])
+                    else:
+                        rows.append(-1.0)
+                    continue
+                if overlapping:
+                    medium = self._medium_verdict(frame, dst, overlapping, False)
+                    if medium:
+                        rows.append(LOST_AS[medium])
+                        continue
+                reception, receive, _ = next(draws)
+                t = t_air + asym + reception + receive
+                rows.append(t - t_app)
+                delivery = _Delivery()
+                delivery.callbacks, delivery._value = callbacks, message
+                heappush(queue, (t, NORMAL, next(eid), delivery))
+        if len(rows) >= sends.limit:
             sends.pack()
         self._next(src)
 

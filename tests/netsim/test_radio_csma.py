@@ -25,15 +25,15 @@ def _radio(frame_bytes: int = 40, **csma: float) -> Radio:
 
 
 class Scripted:
-    """A backoff stream that answers ``integers(0, hi)`` from a list, and keeps each hi it was asked."""
+    """A node's backoffs (``netsim.medium.Backoffs``) from a list; keeps each window 2^BE it was asked."""
 
     def __init__(self, draws: list[int]) -> None:
         self.draws, self.asked = list(draws), []
 
-    def integers(self, low: int, high: int) -> int:
-        self.asked.append(high)
+    def slots(self, be: int) -> int:
+        self.asked.append(1 << be)
         value = self.draws.pop(0)
-        assert low <= value < high
+        assert 0 <= value < 1 << be
         return value
 
 
