@@ -164,6 +164,8 @@ class RadioPath:
             sizes = radio.frame_bytes.values() if hasattr(radio.frame_bytes, "values") else [radio.frame_bytes]
             self._keep_s = max(sizes) * 8 / radio.bit_rate_bps + 1e-3  # an ended frame's reach
             self.dropped_down = 0  # frames dropped in the MAC because their sender crashed
+            self._on_cca, self._on_end = (self._cca,), (self._end,)
+            self._unit_s, self._cca_s = csma.unit_backoff_s, csma.cca_s
         self.send = self._send_csma if csma is not None else self._send_links
 
     # -- draws -------------------------------------------------------------------
@@ -323,13 +325,14 @@ class RadioPath:
         self._backoff(frame, t)
 
     def _backoff(self, frame: _Frame, t: float) -> None:
-        csma = self.csma
-        assert csma is not None
+        """The random backoff from ``t``, then the clear-channel assessment (``_cca`` at its end)."""
         backoffs = self._mac.get(frame.src)
         if backoffs is None:
             backoffs = self._mac[frame.src] = Backoffs(rng.generator(self._seed, "mac", frame.src))
-        slots = backoffs.slots(frame.be)
-        self._at(frame, t + slots * csma.unit_backoff_s + csma.cca_s, self._cca)
+        frame.callbacks = self._on_cca
+        env = self._env
+        t_cca = t + backoffs.slots(frame.be) * self._unit_s + self._cca_s
+        heappush(env._queue, (t_cca, NORMAL, next(env._eid), frame))
 
     def _cca(self, frame: _Frame) -> None:
         """The clear-channel assessment over [now − cca_s, now] ends: transmit, back off or give up."""
@@ -344,7 +347,7 @@ class RadioPath:
         since = now - csma.cca_s
         busy = False
         for other in self._air:
-            if other.src in hears and other.t_start < now and other.t_end > since:
+            if other.t_end > since and other.t_start < now and other.src in hears:
                 p = self._propagation(other.src, src, other.t_start) if channel.positions is not None else 0.0
                 if other.t_start + p < now and other.t_end + p > since:
                     busy = True
@@ -369,7 +372,9 @@ class RadioPath:
         self._air.append(frame)
         if self.frames is not None:
             self.frames.append((src, frame.t_app, frame.t_start, frame.t_end))
-        self._at(frame, frame.t_end, self._end)
+        frame.callbacks = self._on_end
+        env = self._env
+        heappush(env._queue, (frame.t_end, NORMAL, next(env._eid), frame))
 
     def _give_up(self, frame: _Frame, hears: Any) -> None:
         """CSMA failed (macMaxCSMABackoffs): lost for every receiver, cause ``access``."""

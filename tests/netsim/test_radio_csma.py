@@ -142,3 +142,27 @@ def test_the_first_frames_collision_rate_of_n_saturated_senders_matches_the_clos
     p = first_frame_success(n, 8)  # W = 2^macMinBE = 8: ≈ 0.68 for n = 5
     se = math.sqrt(p * (1 - p) / rounds)
     assert abs(success / rounds - p) <= 5 * se  # binomial SE, 5 of them: a false failure per ~10⁶ runs
+
+
+@pytest.mark.parametrize("mac", ["none", "csma"])
+def test_faults_apply_on_the_radio_path(mac: str) -> None:
+    from netsim.faults import Window
+
+    radio = _radio(40) if mac == "csma" else Radio(send=ZERO, reception=ZERO, receive=ZERO, stamp_jitter_s=0.0)
+    world, path = radio_world(3, [(0, 1), (1, 2)], radio)
+    world.channel.add_window(Window("blackout", 1.5, 2.5))  # the second ping of each sender
+    world.channel.add_window(Window("delay_spike", 3.5, 4.5, extra_s=0.25))  # the fourth: late
+    world.channel.plan_down(2, 3.01, 3.04)  # node 2 misses node 1's ping
+    senders = [world.attach(0, Pinger([1.0, 2.0, 3.0, 4.0], dst=1)), world.attach(2, Pinger([1.05, 2.05, 3.05, 4.05], dst=1))]
+    receiver = world.attach(1, Pinger([3.02], dst=2))
+    world.run(6.0)
+    rows = world.trace.to_frame("messages")
+    got = {(int(r.src), round(float(r.t_send), 3)): str(r.cause) for r in rows.itertuples()}
+    assert got == {
+        (0, 1.0): "", (0, 2.0): "blackout", (0, 3.0): "", (0, 4.0): "",
+        (2, 1.05): "", (2, 2.05): "blackout", (2, 3.05): "", (2, 4.05): "",
+        (1, 3.02): "down",
+    }  # fmt: skip
+    late = rows[rows.t_send > 3.9]
+    assert ((late.t_recv - late.t_send) > 0.25).all()  # the spike delays the delivery
+    assert len(receiver.got) == 6 and senders[0].got == []
