@@ -39,10 +39,10 @@ from netsim.clock import Clock
 from netsim.delay import ExponentialDelay
 from netsim.lab.demo import build_demo, random_geometric_points, random_geometric_topology
 from netsim.loss import BernoulliLoss
-from netsim.world import World
-from protocols.beacon import Beacon
 from netsim.medium import RadioPath
 from netsim.radio import Csma, Radio
+from netsim.world import World
+from protocols.beacon import Beacon
 
 WSNSIMPY = "wsnsimpy==1.0.1"
 
@@ -83,7 +83,10 @@ def mac_cost(duration_s: float, mac: str) -> tuple[float, int]:
     "none" (the default channel: independent links) or "csma" (the shared medium)."""
     topology = random_geometric_topology(100, 8.0, seed=1)
     draw = rng.generator(1, "clocks")
-    clocks = [Clock(s, o) for s, o in zip(draw.uniform(-50.0, 50.0, 100).tolist(), draw.uniform(0.0, 1.0, 100).tolist())]
+    clocks = [
+        Clock(s, o)
+        for s, o in zip(draw.uniform(-50.0, 50.0, 100).tolist(), draw.uniform(0.0, 1.0, 100).tolist())
+    ]
     channel = Channel(ExponentialDelay(1e-3, 1e-4), BernoulliLoss(0.1), seed=rng.seed_sequence(1, "channel"))
     world = World(clocks, topology, channel)
     phases = draw.uniform(0.0, 1.0, 100).tolist()  # beacons at random phases (the demo's all fire at 1 s)
@@ -183,7 +186,10 @@ def main() -> None:
     print(f"kernel, mean degree {sparse_degree:.2f}: {sparse:,.0f} delivered msgs/s")
     for line in wsnsimpy_lines(args.duration_s, best_kernel):
         print(line)
-    costs = {mac: min(mac_cost(args.duration_s / 2, mac)[0] for _ in range(args.repeats)) for mac in ("none", "csma")}
+    costs = {
+        mac: min(mac_cost(args.duration_s / 2, mac)[0] for _ in range(args.repeats))
+        for mac in ("none", "csma")
+    }
     print(
         f"mac csma vs none: {costs['csma']:.1f} vs {costs['none']:.1f} CPU µs per delivered message "
         f"({costs['csma'] / costs['none']:.2f}×, target ≤ 2×)"

@@ -289,7 +289,6 @@ class Channel:
         if len(sends.rows) >= sends.limit:
             sends.pack()
 
-
     def active_windows(self, now: float) -> list[Window]:
         """The fault windows open at ``now``."""
         return [w for w in self._windows if w.active(now)]

@@ -161,7 +161,9 @@ class RadioPath:
             self._busy: set[int] = set()
             self._queued: dict[int, deque[_Frame]] = {}
             self._air: list[_Frame] = []  # frames on the air, about to be, or recently ended
-            sizes = radio.frame_bytes.values() if hasattr(radio.frame_bytes, "values") else [radio.frame_bytes]
+            sizes = (
+                radio.frame_bytes.values() if hasattr(radio.frame_bytes, "values") else [radio.frame_bytes]
+            )
             self._keep_s = max(sizes) * 8 / radio.bit_rate_bps + 1e-3  # an ended frame's reach
             self.dropped_down = 0  # frames dropped in the MAC because their sender crashed
             self._on_cca, self._on_end = (self._cca,), (self._end,)
@@ -178,7 +180,10 @@ class RadioPath:
     def _rx_link(self, src: int, dst: int) -> tuple[Iterator[tuple[float, float, float]], float]:
         """The directed link's receive-side draws and asymmetry, made on first use."""
         out = self._rx.setdefault(src, {})
-        link = out[dst] = (self.radio.rx_draws(self._rx_family.generator(src, dst)), self.asymmetry_s(src, dst))
+        link = out[dst] = (
+            self.radio.rx_draws(self._rx_family.generator(src, dst)),
+            self.asymmetry_s(src, dst),
+        )
         return link
 
     def asymmetry_s(self, src: int, dst: int) -> float:
@@ -245,8 +250,19 @@ class RadioPath:
         if self.parts is not None:
             self.parts.append(
                 Parts(
-                    src, dst, t_app, send_s, t_start - t_app - send_s, airtime, prop,
-                    reception, receive, asym, spike_s, jitter_tx, jitter_rx,
+                    src,
+                    dst,
+                    t_app,
+                    send_s,
+                    t_start - t_app - send_s,
+                    airtime,
+                    prop,
+                    reception,
+                    receive,
+                    asym,
+                    spike_s,
+                    jitter_tx,
+                    jitter_rx,
                 )  # fmt: skip
             )
         env = self._env
@@ -261,7 +277,8 @@ class RadioPath:
         heappush(env._queue, (t, NORMAL, next(env._eid), delivery))
 
     def _deliver_mac(self, event: Any) -> None:
-        """A ``mac``-stamped delivery: rx_local = read_v(t_sfd_rx) + j_rx − (τ_u(t_sfd_tx) + j_tx − τ_u(t_app))."""
+        """A ``mac``-stamped delivery: rx_local = read_v(t_sfd_rx) + j_rx − (τ_u(t_sfd_tx) + j_tx
+        − τ_u(t_app)), the sender's difference in its own clock's units (as TinyOS's footer carries it)."""
         message, t_app, t_sfd_tx, t_sfd_rx, jitter = event._value
         sender, receiver = self._nodes[message.src], self._nodes[event._dst]
         local_u = sender.clock.local
@@ -414,10 +431,14 @@ class RadioPath:
             if air[0].t_end < cutoff:
                 air = self._air = [g for g in air if g.t_end >= cutoff]
             reach = _REACH_S
-            overlapping = [g for g in air if g is not frame and g.t_start < now + reach and g.t_end > t_start - reach]
+            overlapping = [
+                g for g in air if g is not frame and g.t_start < now + reach and g.t_end > t_start - reach
+            ]
             if overlapping:  # only frames a receiver of this one hears, or sent by one of them
                 audience = frame.audience
-                overlapping = [g for g in overlapping if g.src in audience or not _disjoint(audience, g.audience)]
+                overlapping = [
+                    g for g in overlapping if g.src in audience or not _disjoint(audience, g.audience)
+                ]
         else:
             overlapping = []
         targets = frame.targets
@@ -437,9 +458,15 @@ class RadioPath:
                 if cause not in _SEVERE and overlapping:
                     cause = self._medium_verdict(frame, dst, overlapping, positions) or cause
                 if cause:
-                    rows.append(_DOWN if channel._faulty and channel._is_down(dst, t_start, t_start) else LOST_AS[cause])
+                    rows.append(
+                        _DOWN
+                        if channel._faulty and channel._is_down(dst, t_start, t_start)
+                        else LOST_AS[cause]
+                    )
                 else:
-                    self._land(message, dst, t_app, frame.send_s, t_start, frame.jitter_tx, spike, t_start, rows)
+                    self._land(
+                        message, dst, t_app, frame.send_s, t_start, frame.jitter_tx, spike, t_start, rows
+                    )
         else:  # no faults, app stamps, no positions: the same verdicts, inlined
             env = self._env
             queue, eid = env._queue, env._eid

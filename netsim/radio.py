@@ -113,7 +113,8 @@ def first_frame_success(n: int, window: int) -> float:
     """P(the first frame of ``n`` contenders is collision-free): n nodes in range of each other start
     CSMA at the same instant, each draws one backoff uniform on {0, …, W−1} slots (W = ``window`` =
     2^macMinBE); a slot is longer than CCA + turnaround, so the smallest draw transmits alone iff it
-    is unique (the others' assessments then fall inside its frame and defer). Σ_k n·(1/W)·((W−k−1)/W)^{n−1}."""
+    is unique (the others' assessments then fall inside its frame and defer):
+    Σ_k n·(1/W)·((W−k−1)/W)^{n−1}."""
     check_int("n", n, minimum=1)
     check_int("window", window, minimum=1)
     return sum(n / window * ((window - k - 1) / window) ** (n - 1) for k in range(window))
@@ -215,7 +216,9 @@ class Radio:
 
     def rx_draws(self, gen: np.random.Generator) -> Iterator[tuple[float, float, float]]:
         """A directed link's per-frame draws: (reception part, receive part, receive-stamp jitter)."""
-        return _pairs(self.reception.blocks(gen), self.receive.blocks(gen), _normals(gen, self.stamp_jitter_s))
+        return _pairs(
+            self.reception.blocks(gen), self.receive.blocks(gen), _normals(gen, self.stamp_jitter_s)
+        )
 
     def variance(self, part: str) -> float:
         """The variance (s²) of a part's model (0 for the deterministic ones; access: see the MAC)."""

@@ -232,7 +232,8 @@ class Table:
         return pd.DataFrame(data)
 
 
-CAUSES = ("", "loss", "range", "down", "blackout", "burst", "collision", "access", "half_duplex")  # messages.cause, by its code in ``Sends``
+# messages.cause, by its code in ``Sends`` (new causes go at the end: a cause's code never changes)
+CAUSES = ("", "loss", "range", "down", "blackout", "burst", "collision", "access", "half_duplex")
 CAUSE_CODE = {cause: code for code, cause in enumerate(CAUSES)}
 # a lost row's value in ``Sends.rows``: −code
 LOST_AS = {cause: -float(code) for code, cause in enumerate(CAUSES) if code}

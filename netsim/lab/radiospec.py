@@ -1,4 +1,4 @@
-"""The scenario's radio fields: ``channel.timestamp``, ``channel.mac``, ``[channel.radio]``, ``[channel.asymmetry]``.
+"""The scenario's radio fields: channel.timestamp, channel.mac, [channel.radio], [channel.asymmetry].
 
 * ``timestamp = "app" | "mac"`` (default "app"): where protocols' timestamps are taken (``netsim.radio``).
 * ``mac = "none" | "csma"`` (default "none"): independent links, or the shared medium (``netsim.medium``).
@@ -27,7 +27,16 @@ from netsim.validate import MAX_TIME_S, ConfigError, check_int, check_nonnegativ
 __all__ = ["KEYS", "radio"]
 
 KEYS = ("timestamp", "mac", "radio", "asymmetry")  # channel keys beyond delay and loss
-_CSMA = ("unit_backoff_s", "cca_s", "turnaround_s", "min_be", "max_be", "max_backoffs", "capture_db", "path_loss_exponent")
+_CSMA = (
+    "unit_backoff_s",
+    "cca_s",
+    "turnaround_s",
+    "min_be",
+    "max_be",
+    "max_backoffs",
+    "capture_db",
+    "path_loss_exponent",
+)
 _PARTS = ("send", "reception", "receive")
 _RADIO = ("bit_rate_bps", "frame_bytes", *_PARTS, "stamp_jitter_s", *_CSMA)
 _DEFAULT_DELAY = {"kind": "constant", "delay_s": 1e-3}
@@ -65,11 +74,14 @@ def radio(channel: Mapping[str, Any], n: int, topology: Mapping[str, Any] | None
     if mac == "csma":
         if csma.get("capture_db") is not None and topology is not None and not _has_positions(topology):
             raise ConfigError(
-                "channel.radio.capture_db needs node positions (topology.positions_m or a mobile topology kind)"
+                "channel.radio.capture_db needs node positions "
+                "(topology.positions_m or a mobile topology kind)"
             )
         params["csma"] = construct("channel.radio", Csma, csma, "")
     elif csma:
-        raise ConfigError(f"channel.radio.{sorted(csma)[0]} is a CSMA parameter: it needs channel.mac = 'csma'")
+        raise ConfigError(
+            f"channel.radio.{sorted(csma)[0]} is a CSMA parameter: it needs channel.mac = 'csma'"
+        )
     if "asymmetry" in tables:
         params["asymmetry"] = _asymmetry(tables["asymmetry"], n)
     return construct("channel.radio", Radio, params, "")

@@ -46,7 +46,9 @@ class Pinger(Application):
 
     kinds = ("ping",)
 
-    def __init__(self, times: Sequence[float] = (), dst: int | None = None, payload: Callable[[], Any] | None = None):
+    def __init__(
+        self, times: Sequence[float] = (), dst: int | None = None, payload: Callable[[], Any] | None = None
+    ):
         self.times, self.dst = list(times), dst
         self.got: list[tuple[int, float, float]] = []
 

@@ -21,7 +21,14 @@ UNIT, CCA, TURN = 320e-6, 128e-6, 192e-6
 
 def _radio(frame_bytes: int = 40, **csma: float) -> Radio:
     """Software parts 0 and no stamp jitter: every instant below is the MAC's alone."""
-    return Radio(send=ZERO, reception=ZERO, receive=ZERO, stamp_jitter_s=0.0, frame_bytes=frame_bytes, csma=Csma(**csma))
+    return Radio(
+        send=ZERO,
+        reception=ZERO,
+        receive=ZERO,
+        stamp_jitter_s=0.0,
+        frame_bytes=frame_bytes,
+        csma=Csma(**csma),
+    )
 
 
 class Scripted:
@@ -96,14 +103,24 @@ def test_a_transmitting_receiver_hears_nothing_and_a_third_node_hears_a_collisio
     world.attach(2, Pinger())
     path._mac[0], path._mac[1] = Scripted([0]), Scripted([0])  # the same slot: both assess clear
     world.run(2.0)
-    assert _causes(world) == {(0, 1): "half_duplex", (0, 2): "collision", (1, 0): "half_duplex", (1, 2): "collision"}
+    assert _causes(world) == {
+        (0, 1): "half_duplex",
+        (0, 2): "collision",
+        (1, 0): "half_duplex",
+        (1, 2): "collision",
+    }
 
 
 def test_capture_lets_the_much_stronger_frame_through() -> None:
     # receiver 1 at the origin, sender 0 at 10 m, sender 2 at 100 m (hidden from 0): SIR 30·log10(10) = 30 dB
     positions = np.array([[10.0, 0.0], [0.0, 0.0], [-100.0, 0.0]])
-    for capture_db, want in ((10.0, {(0, 1): "", (2, 1): "collision"}), (40.0, {(0, 1): "collision", (2, 1): "collision"})):
-        world, path = radio_world(3, [(0, 1), (1, 2)], _radio(127, capture_db=capture_db), positions=positions)
+    for capture_db, want in (
+        (10.0, {(0, 1): "", (2, 1): "collision"}),
+        (40.0, {(0, 1): "collision", (2, 1): "collision"}),
+    ):
+        world, path = radio_world(
+            3, [(0, 1), (1, 2)], _radio(127, capture_db=capture_db), positions=positions
+        )
         world.attach(0, Pinger([1.0]))
         world.attach(1, Pinger())
         world.attach(2, Pinger([1.0]))
@@ -148,12 +165,17 @@ def test_the_first_frames_collision_rate_of_n_saturated_senders_matches_the_clos
 def test_faults_apply_on_the_radio_path(mac: str) -> None:
     from netsim.faults import Window
 
-    radio = _radio(40) if mac == "csma" else Radio(send=ZERO, reception=ZERO, receive=ZERO, stamp_jitter_s=0.0)
+    radio = (
+        _radio(40) if mac == "csma" else Radio(send=ZERO, reception=ZERO, receive=ZERO, stamp_jitter_s=0.0)
+    )
     world, path = radio_world(3, [(0, 1), (1, 2)], radio)
     world.channel.add_window(Window("blackout", 1.5, 2.5))  # the second ping of each sender
     world.channel.add_window(Window("delay_spike", 3.5, 4.5, extra_s=0.25))  # the fourth: late
     world.channel.plan_down(2, 3.01, 3.04)  # node 2 misses node 1's ping
-    senders = [world.attach(0, Pinger([1.0, 2.0, 3.0, 4.0], dst=1)), world.attach(2, Pinger([1.05, 2.05, 3.05, 4.05], dst=1))]
+    senders = [
+        world.attach(0, Pinger([1.0, 2.0, 3.0, 4.0], dst=1)),
+        world.attach(2, Pinger([1.05, 2.05, 3.05, 4.05], dst=1)),
+    ]
     receiver = world.attach(1, Pinger([3.02], dst=2))
     world.run(6.0)
     rows = world.trace.to_frame("messages")

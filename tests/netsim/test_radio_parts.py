@@ -66,7 +66,12 @@ def test_an_app_timestamp_sees_every_part() -> None:
     assert within_se(error.var(), variance, variance_se(error))
     # the messages rows: t_send the app's send, delay to the app's delivery = the parts' sum
     rows = world.trace.to_frame("messages")
-    sums = np.array([p.send + p.access + p.transmission + p.propagation + p.asymmetry + p.reception + p.receive for p in path.parts])
+    sums = np.array(
+        [
+            p.send + p.access + p.transmission + p.propagation + p.asymmetry + p.reception + p.receive
+            for p in path.parts
+        ]
+    )
     assert np.allclose(np.sort((rows.t_recv - rows.t_send).to_numpy()), np.sort(sums), rtol=0, atol=1e-12)
 
 
@@ -80,7 +85,17 @@ def test_a_mac_timestamp_sees_only_propagation_and_jitter() -> None:
     # still delivered to the application at the full delay
     rows = world.trace.to_frame("messages")
     delay = (rows.t_recv - rows.t_send).to_numpy()
-    assert delay.min() > 40 * 8 / 250e3 and within_se(delay.mean(), SEND.mean + ACCESS.mean + RECEPTION.mean + RECEIVE.mean + 40 * 8 / 250e3 + DISTANCE_M / C_MPS + ASYM_S, delay.std() / math.sqrt(N))
+    assert delay.min() > 40 * 8 / 250e3 and within_se(
+        delay.mean(),
+        SEND.mean
+        + ACCESS.mean
+        + RECEPTION.mean
+        + RECEIVE.mean
+        + 40 * 8 / 250e3
+        + DISTANCE_M / C_MPS
+        + ASYM_S,
+        delay.std() / math.sqrt(N),
+    )
 
 
 class TwoWay(Application):

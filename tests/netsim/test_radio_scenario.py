@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import netsim
+from netsim.lab.engines.des import build_world
 from netsim.lab.ignored import IgnoredTablesWarning, ignored_tables, warn_ignored
 from netsim.lab.scenario import load_scenario
 from netsim.medium import RadioPath
-from netsim.lab.engines.des import build_world
 from netsim.trace import Trace
 from netsim.validate import ConfigError
 
@@ -41,13 +41,22 @@ def _dense(channel: dict[str, Any], protocol: dict[str, Any] | None = None, **ex
         ({"timestamp": "sfd"}, "channel.timestamp must be 'app' or 'mac'"),
         ({"mac": "csma", "radio": {"min_be": 6}}, "channel.radio.min_be must be <= max_be"),
         ({"radio": {"max_be": 4}}, "channel.radio.max_be is a CSMA parameter"),
-        ({"mac": "csma", "delay": {"kind": "constant", "delay_s": 2e-3}}, "channel.delay: with channel.mac = 'csma'"),
+        (
+            {"mac": "csma", "delay": {"kind": "constant", "delay_s": 2e-3}},
+            "channel.delay: with channel.mac = 'csma'",
+        ),
         ({"mac": "csma", "radio": {"capture_db": 6.0}}, "channel.radio.capture_db needs node positions"),
         ({"radio": {"send": {"kind": "uniform", "low_s": 1.0, "high_s": 0.5}}}, "channel.radio.send.high_s"),
         ({"radio": {"frame_bytes": 3}}, "channel.radio.frame_bytes must be >= 6"),
         ({"radio": {"bitrate": 1}}, "unknown key channel.radio.bitrate"),
-        ({"asymmetry": {"links": [[0, 99, 1e-4]]}}, r"channel.asymmetry.links\[0\] must name two different nodes"),
-        ({"asymmetry": {"extra_s": {"uniform": [2e-4, 1e-4]}}}, "channel.asymmetry.extra_s.uniform must have hi >= lo"),
+        (
+            {"asymmetry": {"links": [[0, 99, 1e-4]]}},
+            r"channel.asymmetry.links\[0\] must name two different nodes",
+        ),
+        (
+            {"asymmetry": {"extra_s": {"uniform": [2e-4, 1e-4]}}},
+            "channel.asymmetry.extra_s.uniform must have hi >= lo",
+        ),
         ({"asymmetry": {"extra_s": -1.0}}, "channel.asymmetry.extra_s must be"),
     ],
 )
