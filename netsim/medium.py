@@ -46,7 +46,7 @@ from simpy.events import NORMAL
 from netsim import rng
 from netsim.channel import BROADCAST, LOST, Channel, Message, _Delivery
 from netsim.delay import BLOCK
-from netsim.radio import Radio, propagation_s
+from netsim.radio import SEEN, Radio, propagation_s
 from netsim.trace import LOST_AS
 from netsim.validate import ConfigError
 
@@ -169,6 +169,26 @@ class RadioPath:
             self._on_cca, self._on_end = (self._cca,), (self._end,)
             self._unit_s, self._cca_s = csma.unit_backoff_s, csma.cca_s
         self.send = self._send_csma if csma is not None else self._send_links
+
+    def budget(self) -> dict[str, tuple[int, float, float]]:
+        """The error budget of the delivered messages kept (``keep_parts=True``): per part the
+        timestamps see (``netsim.radio.SEEN`` for this radio's ``timestamp``; ``jitter`` = j_rx − j_tx),
+        (n, mean s, variance s²) — a part's share of the stamps' error variance is its variance
+        over their sum (the parts are independent given the link)."""
+        if self.parts is None:
+            raise ConfigError("budget: build the RadioPath with keep_parts=True")
+        out = {}
+        for part in SEEN[self.radio.timestamp]:
+            if part == "jitter":
+                x = np.array([p.jitter_rx - p.jitter_tx for p in self.parts])
+            else:
+                x = np.array([getattr(p, part) for p in self.parts])
+            out[part] = (
+                len(x),
+                float(x.mean()) if len(x) else math.nan,
+                float(x.var()) if len(x) else math.nan,
+            )
+        return out
 
     # -- draws -------------------------------------------------------------------
     def _tx_draw(self, src: int) -> tuple[float, float]:

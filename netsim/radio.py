@@ -56,6 +56,7 @@ from netsim.validate import MAX_TIME_S, ConfigError, check_int, check_nonnegativ
 __all__ = [
     "C_MPS",
     "PARTS",
+    "SEEN",
     "SHR_BYTES",
     "TIMESTAMPS",
     "Asymmetry",
@@ -68,6 +69,12 @@ C_MPS = 299_792_458.0  # speed of light (m/s)
 SHR_BYTES = 5  # 802.15.4 synchronization header: 4 preamble bytes + the SFD (the stamp is at its end)
 TIMESTAMPS = ("app", "mac")
 PARTS = ("send", "access", "transmission", "propagation", "reception", "receive", "asymmetry")
+# what a timestamp pair (sender's stamp, receiver's rx_local_s) sees of a delivered message:
+# an app pair every part and a fault's delay spike; a mac pair the SFD-to-SFD path and the captures' jitter
+SEEN = {
+    "app": (*PARTS, "spike"),
+    "mac": ("propagation", "asymmetry", "jitter"),
+}
 
 
 @dataclass(frozen=True)

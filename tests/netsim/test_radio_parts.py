@@ -138,3 +138,23 @@ def test_two_way_offset_bias_is_half_the_asymmetry(timestamp: str) -> None:
     assert len(theta) == n
     assert abs(d01 - d10) / 2 > 10 * se  # the bias is resolved, not within the noise
     assert within_se(theta.mean(), (d01 - d10) / 2, se)
+
+
+def test_the_budget_splits_the_stamps_error_variance_by_part() -> None:
+    _, path, receiver = _ping_world("app")
+    budget = path.budget()
+    assert set(budget) == {
+        *("send", "access", "transmission", "propagation", "reception", "receive"),
+        "asymmetry",
+        "spike",
+    }
+    error = np.array([rx - tx for _, tx, rx in receiver.got])
+    total = sum(var for _, _, var in budget.values())
+    # the parts are independent: their sample variances add up to the error's, within its SE
+    assert within_se(total, error.var(), variance_se(error))
+    assert budget["send"][0] == N and budget["transmission"][2] < 1e-30  # constant (float rounding)
+    _, path, _ = _ping_world("mac")
+    assert set(path.budget()) == {"propagation", "asymmetry", "jitter"}
+    assert within_se(
+        path.budget()["jitter"][2], 2 * JITTER_S**2, 2 * JITTER_S**2 * math.sqrt(2 / N)
+    )  # normal: SE of s² = σ²√(2/N)
