@@ -218,14 +218,19 @@ class Radio:
         return SHR_BYTES * 8 / self.bit_rate_bps
 
     def tx_draws(self, gen: np.random.Generator) -> Iterator[tuple[float, float]]:
-        """A sender's per-frame draws: (send part, transmit-stamp jitter), a block at a time."""
-        return _pairs(self.send.blocks(gen), _normals(gen, self.stamp_jitter_s))
+        """A sender's per-frame draws: (send part, transmit-stamp jitter), a block at a time (the
+        jitter is drawn for ``mac`` stamps only: an ``app`` stamp has no capture, its jitter is 0)."""
+        return _pairs(self.send.blocks(gen), _normals(gen, self._capture_jitter_s))
 
     def rx_draws(self, gen: np.random.Generator) -> Iterator[tuple[float, float, float]]:
         """A directed link's per-frame draws: (reception part, receive part, receive-stamp jitter)."""
         return _pairs(
-            self.reception.blocks(gen), self.receive.blocks(gen), _normals(gen, self.stamp_jitter_s)
+            self.reception.blocks(gen), self.receive.blocks(gen), _normals(gen, self._capture_jitter_s)
         )
+
+    @property
+    def _capture_jitter_s(self) -> float:
+        return self.stamp_jitter_s if self.timestamp == "mac" else 0.0
 
     def variance(self, part: str) -> float:
         """The variance (s²) of a part's model (0 for the deterministic ones; access: see the MAC)."""
@@ -236,8 +241,8 @@ class Radio:
         raise ConfigError(f"variance: part must be one of {list(PARTS)} but access, got {show(part)}")
 
     def stamp_variance(self) -> float:
-        """Var of a ``mac`` stamp pair's error on a fixed link: the two captures' jitter."""
-        return 2 * self.stamp_jitter_s**2
+        """Var of a ``mac`` stamp pair's error on a fixed link: the two captures' jitter (0 for ``app``)."""
+        return 2 * self._capture_jitter_s**2
 
 
 def _normals(gen: np.random.Generator, std: float) -> Iterator[np.ndarray]:
