@@ -25,7 +25,9 @@ delays the delivery to the application (not a ``mac`` stamp). A frame still queu
 backoff when its sender crashes is dropped without a row (a down node sends nothing). Every
 draw is on its own stream: a node's send part and transmit jitter ("radio_tx", u), its
 backoffs ("mac", u), a directed link's reception, receive and receive jitter ("radio_rx",
-u, v) and its asymmetry ("asymmetry", u, v) — all under the channel's seed.
+u, v) and its asymmetry ("asymmetry", u, v) — all under the seed the path is given (the des
+engine's ("des", run, "radio") stream); the link streams (loss, and the access part under
+``mac = "none"``) are the channel's own.
 
 What an error budget needs: ``radio`` (the parts' models: ``Radio.variance``) and, with
 ``keep_parts=True``, ``parts``: per delivered (message, receiver) one ``Parts`` row (and

@@ -132,7 +132,7 @@ class Asymmetry:
     """Per directed link a constant extra delay (s): ``links[(u, v)]`` if given, else a draw of ``law``.
 
     ``law``: None (0), a number, or ("uniform", lo, hi) drawn once per directed link on the stream
-    ("asymmetry", u, v) under the channel's seed (so d_uv ≠ d_vu and no draw depends on traffic)."""
+    ("asymmetry", u, v) under the radio path's seed (so d_uv ≠ d_vu and no draw depends on traffic)."""
 
     law: tuple[str, float, float] | float | None = None
     links: Mapping[tuple[int, int], float] = field(default_factory=dict)

@@ -142,7 +142,10 @@ CASES = [
     ({"description": 5, "network": {"nodes": 4}}, "description must be a string"),
     ({"netwrok": {"nodes": 4}}, "unknown key netwrok; did you mean 'network'?"),
     ({"network": 4}, "network must be a table, got int"),
-    (with_("channel.jitter", 1), "unknown key channel.jitter; known: ['delay', 'loss']"),
+    (
+        with_("channel.jitter", 1),
+        "unknown key channel.jitter; known: ['asymmetry', 'delay', 'loss', 'mac', 'radio', 'timestamp']",
+    ),
     (
         with_("estimator.iteration_ms", 1000),
         "unknown key estimator.iteration_ms; did you mean 'iteration_s'?",
