@@ -173,7 +173,7 @@ class Radio:
     """Where timestamps are taken, the delay parts' models, the frame sizes and the MAC.
 
     ``frame_bytes``: the PHY frame's size (synchronization header, length byte, MAC header,
-    payload, FCS), one number or per message kind ({kind: bytes}, "default" for the rest).
+    payload, FCS), one number or per message kind ({kind: bytes}, "default" for the rest, else 40).
     ``csma``: None for ``mac = "none"`` (independent links), else the medium's parameters.
     """
 
