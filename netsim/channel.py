@@ -107,6 +107,7 @@ class Channel:
         # src → dst → ((dst,), ((link stream, delivery callbacks),)): a unicast's plan
         self._unicasts: dict[int, dict[int, tuple[tuple[int, ...], Any]]] = {}
         self.positions: Callable[[float], np.ndarray] | None = None  # t → (n, dim) m; set_positions
+        self.radio: Any = None  # a netsim.medium.RadioPath once set_radio: it sends instead
 
     def set_positions(self, positions: Callable[[float], np.ndarray]) -> None:
         """Where the nodes are: ``positions(t)`` → array (n, dim) in metres at global time ``t``
@@ -296,7 +297,7 @@ class Channel:
     def link_verdict(self, src: int, dst: int, now: float, active: list[Window]) -> tuple[str, float, float]:
         """One message on src → dst at ``now`` under the ``active`` windows, before the down check:
         (cause: "" | loss | burst | blackout, the link's delay, the delay spikes' extra s). The link
-        stream is consumed once; a burst draws on its own stream (``netsim.radio``'s path shares this)."""
+        stream is consumed once; a burst draws on its own stream (``netsim.medium``'s path shares this)."""
         delay = next(self.link(src, dst))
         windows = [w for w in active if w.affected(src, dst, now)]
         cause = "loss" if delay == LOST else ""

@@ -99,13 +99,6 @@ class Backoffs:
         return int(block.pop() * (1 << be))
 
 
-class _Event:
-    """A SimPy queue entry calling ``callbacks[0](self)`` (``_Delivery``'s trick, for the MAC)."""
-
-    __slots__ = ("callbacks", "_value")
-    _ok = True
-
-
 class _Frame:
     """A frame in a node's MAC: its message, draws and, once cleared, its time on the air."""
 
@@ -352,11 +345,6 @@ class RadioPath:
         else:
             self._busy.add(src)
             self._start_csma(frame, now + frame.send_s)
-
-    def _at(self, frame: _Frame, t: float, handler: Any) -> None:
-        frame.callbacks = (handler,)
-        env = self._env
-        heappush(env._queue, (t, NORMAL, next(env._eid), frame))
 
     def _start_csma(self, frame: _Frame, t: float) -> None:
         """CSMA-CA from ``t`` (the frame in the MAC): NB = 0, BE = macMinBE, the first backoff."""
