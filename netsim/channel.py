@@ -39,7 +39,7 @@ from netsim import rng
 from netsim.delay import ConstantDelay, DelayModel
 from netsim.faults import Window
 from netsim.loss import LossModel, NoLoss
-from netsim.pathloss import PathLoss, Radio
+from netsim.pathloss import LinkBudget, PathLoss
 from netsim.trace import LOST_AS, Table
 from netsim.validate import ConfigError
 
@@ -110,7 +110,8 @@ class Channel:
         # src → dst → ((dst,), ((link stream, delivery callbacks),)): a unicast's plan
         self._unicasts: dict[int, dict[int, tuple[tuple[int, ...], Any]]] = {}
         self.positions: Callable[[float], np.ndarray] | None = None  # t → (n, dim) m; set_positions
-        self._radio: Radio | None = None  # path loss on these nodes: the ``radio`` property
+        self._link_budget: LinkBudget | None = None  # path loss on these nodes: ``link_budget``
+        self.radio_path: Any = None  # a netsim.medium.RadioPath once set_radio: it sends instead
 
     def set_positions(self, positions: Callable[[float], np.ndarray]) -> None:
         """Where the nodes are: ``positions(t)`` → array (n, dim) in metres at global time ``t``
@@ -127,14 +128,14 @@ class Channel:
         return float(math.dist(where[u], where[v]))
 
     @property
-    def radio(self) -> Radio | None:
+    def link_budget(self) -> LinkBudget | None:
         """The path-loss model on this channel's nodes (per-link shadowing, RSSI, PRR at a time:
-        ``netsim.pathloss.Radio``), built on first use; None for every other loss model."""
-        if self._radio is None and isinstance(self.loss, PathLoss):
+        ``netsim.pathloss.LinkBudget``), built on first use; None for every other loss model."""
+        if self._link_budget is None and isinstance(self.loss, PathLoss):
             if self.positions is None:
                 raise ConfigError("channel.loss.kind = path_loss needs node positions: Channel.set_positions")
-            self._radio = Radio(self.loss, self._seed, self.positions, lambda: self._env.now)  # type: ignore[union-attr]
-        return self._radio
+            self._link_budget = LinkBudget(self.loss, self._seed, self.positions, lambda: self._env.now)  # type: ignore[union-attr]
+        return self._link_budget
 
     def bind(
         self,
@@ -166,7 +167,7 @@ class Channel:
         of a ``map``: unlike a generator expression, it keeps no block's arrays alive)."""
         gen = self._links.generator(src, dst)  # = rng.generator(seed, "link", src, dst)
         if isinstance(self.loss, PathLoss):  # lost or not per frame, from the distance at send time
-            return self.radio.link(src, dst, gen, self.delay)  # type: ignore[union-attr]
+            return self.link_budget.link(src, dst, gen, self.delay)  # type: ignore[union-attr]
         return itertools.chain.from_iterable(map(_verdicts, self.loss.blocks(gen), self.delay.blocks(gen)))
 
     # -- faults -----------------------------------------------------------------
@@ -288,24 +289,11 @@ class Channel:
             return
         sends = self._sends
         sends.heads += (self._run, now, src, message.kind, targets)
-        active = [w for w in self._windows if w.active(now)]
+        active = self.active_windows(now)
         for dst in targets:
-            delay = next(self.link(src, dst))
-            windows = [w for w in active if w.affected(src, dst, now)]
-            cause = "loss" if delay == LOST else ""
-            bursts = [w.p for w in windows if w.kind == "loss_burst"]
-            if bursts:  # the window's loss probability replaces the model's
-                gen = self._burst_stream(src, dst)
-                if gen.random() < max(bursts):
-                    cause = "burst"
-                else:
-                    cause = ""
-                    if delay == LOST:  # the link stream kept no delay for it: draw one on the burst stream
-                        delay = float(self.delay.sample(gen, 1)[0])
-            if any(w.kind == "blackout" for w in windows):
-                cause = "blackout"
+            cause, delay, spike_s = self.link_verdict(src, dst, now, active)
             if not cause:
-                delay += sum(w.extra_s for w in windows if w.kind == "delay_spike")
+                delay += spike_s
             if self._is_down(dst, now, now + delay if not cause else now):
                 cause = "down"
             if cause:
@@ -317,6 +305,41 @@ class Channel:
                 env.schedule(delivery, NORMAL, delay)  # type: ignore[arg-type]
         if len(sends.rows) >= sends.limit:
             sends.pack()
+
+    def active_windows(self, now: float) -> list[Window]:
+        """The fault windows open at ``now``."""
+        return [w for w in self._windows if w.active(now)]
+
+    def link_verdict(self, src: int, dst: int, now: float, active: list[Window]) -> tuple[str, float, float]:
+        """One message on src → dst at ``now`` under the ``active`` windows, before the down check:
+        (cause: "" | loss | burst | blackout, the link's delay, the delay spikes' extra s). The link
+        stream is consumed once; a burst draws on its own stream (``netsim.medium``'s path shares this)."""
+        delay = next(self.link(src, dst))
+        windows = [w for w in active if w.affected(src, dst, now)]
+        cause = "loss" if delay == LOST else ""
+        bursts = [w.p for w in windows if w.kind == "loss_burst"]
+        if bursts:  # the window's loss probability replaces the model's
+            gen = self._burst_stream(src, dst)
+            if gen.random() < max(bursts):
+                cause = "burst"
+            else:
+                cause = ""
+                if delay == LOST:  # the link stream kept no delay for it: draw one on the burst stream
+                    delay = float(self.delay.sample(gen, 1)[0])
+        if any(w.kind == "blackout" for w in windows):
+            cause = "blackout"
+        spike_s = sum(w.extra_s for w in windows if w.kind == "delay_spike") if not cause else 0.0
+        return cause, delay, spike_s
+
+    def is_down(self, node: int, t_send: float, t_arrive: float) -> bool:
+        """Whether ``node`` is down now or over [t_send, t_arrive]'s ends (``plan_down``)."""
+        return self._is_down(node, t_send, t_arrive)
+
+    def set_radio(self, radio: Any) -> None:
+        """Send through ``radio`` (a ``netsim.medium.RadioPath``): its ``send`` replaces this one's
+        for this channel (the default path stays as it is, with no test per message)."""
+        self.radio_path = radio
+        self.send = radio.send  # type: ignore[method-assign]
 
 
 def _verdicts(lost: np.ndarray, delay: np.ndarray) -> list[float]:

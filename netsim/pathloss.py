@@ -37,7 +37,7 @@ sensitivity: real receivers lose a few dB to implementation); 50-byte frames (Zu
 ``FRAME_LENGTH``). With them PRR is ½ at 110 m, 0.999 at 89 m and 0.001 at 126 m
 (``cutoff_m``, σ = 0): an outdoor range; indoors, raise η or PL(d0).
 
-``PathLoss`` is the model (pure functions of distance and offsets); ``Radio`` is the model
+``PathLoss`` is the model (pure functions of distance and offsets); ``LinkBudget`` is the model
 on one channel's nodes: its per-link shadowing and per-node hardware from their own
 streams, the nodes' distances at a time, and each directed link's verdicts per frame.
 """
@@ -66,7 +66,7 @@ from netsim.validate import (
     show,
 )
 
-__all__ = ["MODULATIONS", "PathLoss", "Radio", "ber", "prr_from_snr"]
+__all__ = ["MODULATIONS", "PathLoss", "LinkBudget", "ber", "prr_from_snr"]
 
 MODULATIONS = ("oqpsk", "ncfsk")
 MAX_DB = 300.0  # powers and losses in dB(m): any sum of a few stays far inside float64's 10^±308
@@ -180,7 +180,9 @@ class PathLoss(LossModel):
         return BernoulliLoss(1.0 - float(self.prr(distance_m, shadow_db)))
 
     def blocks(self, gen: np.random.Generator) -> Iterator[np.ndarray]:
-        raise ConfigError("path_loss decides per frame from the link's distance: the channel's Radio does")
+        raise ConfigError(
+            "path_loss decides per frame from the link's distance: the channel's LinkBudget does"
+        )
 
     def uniforms(self, gen: np.random.Generator) -> Iterator[np.ndarray]:
         """Endless blocks of ``BLOCK`` uniforms on [0, 1), one per frame: lost iff u < 1 − PRR. The
@@ -304,7 +306,7 @@ def _check_cov(value: Any) -> tuple[tuple[float, float], tuple[float, float]] | 
     return ((s[0][0], s[0][1]), (s[1][0], s[1][1]))
 
 
-class Radio:
+class LinkBudget:
     """``PathLoss`` on one channel's nodes: shadowing per undirected link (stream ("shadow", u, v),
     u < v), hardware offsets per node (stream ("hardware", u)), both under the channel's seed and
     drawn on first use; the nodes' positions at a global time; each directed link's verdicts.
@@ -406,7 +408,9 @@ class _Link:
 
     __slots__ = ("_radio", "_src", "_dst", "_draws", "_budget", "_distance_m", "_p_lost")
 
-    def __init__(self, radio: Radio, src: int, dst: int, gen: np.random.Generator, delay: DelayModel) -> None:
+    def __init__(
+        self, radio: LinkBudget, src: int, dst: int, gen: np.random.Generator, delay: DelayModel
+    ) -> None:
         self._radio, self._src, self._dst = radio, src, dst
         model = radio.model
         self._draws = itertools.chain.from_iterable(map(_pairs, model.uniforms(gen), delay.blocks(gen)))

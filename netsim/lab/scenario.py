@@ -32,7 +32,9 @@ Top-level ``description`` (text) and these tables (units in the key names):
 * ``channel`` (des): delay = {kind = constant|uniform|exponential|gamma|truncnormal, …},
   loss = {kind = none|bernoulli|gilbert_elliott|path_loss, …} (path_loss: reception per frame
   from the link's distance, ``netsim.pathloss``; it needs positions — a mobile topology or
-  static ``positions_m`` — and the topology's range still decides who can hear at all).
+  static ``positions_m`` — and the topology's range still decides who can hear at all);
+  timestamp = app|mac, mac = none|csma, ``[channel.radio]`` (the delay parts, frame sizes, CSMA
+  parameters) and ``[channel.asymmetry]`` (``netsim.lab.radiospec``).
 * ``clocks`` (des): resolution_s, read_jitter_s, drift = {step_std_ppm,
   change_interval_s, bounds_ppm} (or none).
 * ``record``: messages, measurements, topology (true/false per table); estimates (true |
@@ -88,7 +90,7 @@ from netsim.clock import Drift
 from netsim.delay import (
     DelayModel,
 )
-from netsim.lab import faultspec, protocol_tables, recording, topologies
+from netsim.lab import faultspec, protocol_tables, radiospec, recording, topologies
 from netsim.lab.fields import (
     DELAYS,
     LOSSES,
@@ -107,6 +109,7 @@ from netsim.lab.fields import (
 )
 from netsim.loss import LossModel
 from netsim.pathloss import PathLoss
+from netsim.radio import Radio
 from netsim.topology import ReplicatedTopology
 from netsim.validate import (
     MAX_EVENTS,
@@ -149,7 +152,12 @@ DEFAULTS: dict[str, Any] = {
     "faults": [],  # an array of tables: netsim.lab.faultspec
 }
 # keys a table accepts beyond its defaults (absent unless given: the default is derived)
-_OPTIONAL = {"network": {"nodes"}, "run": {"duration_s"}, "record": {"sample_s", "every_k", "nodes"}}
+_OPTIONAL = {
+    "network": {"nodes"},
+    "run": {"duration_s"},
+    "record": {"sample_s", "every_k", "nodes"},
+    "channel": set(radiospec.KEYS),  # absent unless given: today's path (netsim.lab.radiospec)
+}
 _ENGINES = ("des", "fast")
 
 
@@ -270,7 +278,7 @@ def _validate(m: dict[str, Any], n: int) -> None:
             f"estimator.iteration_s = {est['iteration_s']:g} s"
         )
     ch = check_table("channel", m["channel"])
-    check_keys("channel", ch, {"delay", "loss"})
+    check_keys("channel", ch, {"delay", "loss", *radiospec.KEYS})
     build_model("channel.delay", ch["delay"], DELAYS)
     loss = build_model("channel.loss", ch["loss"], LOSSES)
     if isinstance(loss, PathLoss) and not topologies.has_positions(m["topology"]):
@@ -278,6 +286,7 @@ def _validate(m: dict[str, Any], n: int) -> None:
             "channel.loss.kind = path_loss needs node positions: a mobile topology "
             "(in metres: not sphere_walk) or topology.positions_m"
         )
+    radiospec.radio(ch, n, m["topology"])
     clk = m["clocks"]
     check_nonnegative("clocks.resolution_s", clk["resolution_s"], maximum=MAX_TIME_S, unit=" s")
     check_nonnegative("clocks.read_jitter_s", clk["read_jitter_s"], maximum=MAX_TIME_S, unit=" s")
@@ -553,6 +562,10 @@ class Scenario:
 
     def loss_model(self) -> LossModel:
         return build_model("channel.loss", self.spec["channel"]["loss"], LOSSES)
+
+    def radio(self) -> Radio | None:
+        """The radio path's parts, timestamps and MAC (``netsim.lab.radiospec``); None: today's channel."""
+        return radiospec.radio(self.spec["channel"], self.n_nodes, self.spec["topology"])
 
     def drift(self) -> Drift | None:
         return drift_model(self.spec["clocks"]["drift"])

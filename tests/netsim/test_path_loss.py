@@ -153,16 +153,16 @@ def test_measured_reception_with_shadowing_matches_its_expectation() -> None:
 def test_shadowing_is_symmetric_and_drawn_per_link() -> None:
     model = PathLoss(shadowing_db=4.0)
     world, _ = star(model, [50.0, 60.0, 70.0], 1)
-    radio = world.channel.radio
+    radio = world.channel.link_budget
     assert radio is not None
     assert radio.shadow_db(0, 2) == radio.shadow_db(2, 0)
     assert len({radio.shadow_db(0, v) for v in (1, 2, 3)}) == 3
     # its own stream: the same value in a fresh channel on the same seed, whatever else was asked first
     other = Channel(loss=model, seed=0)
     other.set_positions(lambda t: np.zeros((4, 2)))
-    assert other.radio is not None
-    other.radio.shadow_db(1, 3)
-    assert other.radio.shadow_db(2, 0) == radio.shadow_db(0, 2)
+    assert other.link_budget is not None
+    other.link_budget.shadow_db(1, 3)
+    assert other.link_budget.shadow_db(2, 0) == radio.shadow_db(0, 2)
     # RSSI is what the link budget says with that shadowing
     assert radio.rssi_dbm(0, 2, 0.0) == pytest.approx(model.rssi_dbm(60.0, radio.shadow_db(0, 2)))
 
@@ -171,7 +171,7 @@ def test_hardware_variance_makes_links_asymmetric() -> None:
     model = PathLoss(shadowing_db=0.0, hardware_cov_db2=[[3.7, -3.3], [-3.3, 6.0]])
     channel = Channel(loss=model, seed=5)
     channel.set_positions(lambda t: np.array([[0.0, 0.0], [100.0, 0.0]]))
-    radio = channel.radio
+    radio = channel.link_budget
     assert radio is not None
     assert radio.snr_db(0, 1, 0.0) != radio.snr_db(1, 0, 0.0)
     # the per-node draws have Zuniga's covariance: N_u = t11·z1, T_u = t12·z1 + t22·z2
