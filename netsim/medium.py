@@ -523,14 +523,25 @@ class RadioPath:
         if not interferers:
             return ""
         capture_db = self.csma.capture_db  # type: ignore[union-attr]
-        if capture_db is not None and positions:
-            n = self.csma.path_loss_exponent  # type: ignore[union-attr]
-            channel = self.channel
-            d = channel.distance_m(src, dst, frame.t_start)
-            interference = sum(channel.distance_m(g.src, dst, g.t_start) ** -n for g in interferers)
-            if d > 0 and 10 * math.log10(d**-n / interference) >= capture_db:
-                return ""
+        if capture_db is not None and positions and self._captures(frame, dst, interferers, capture_db):
+            return ""
         return "collision"
+
+    def _captures(self, frame: _Frame, dst: int, interferers: list[_Frame], capture_db: float) -> bool:
+        """Whether ``frame`` survives its ``interferers`` at ``dst``: its power over theirs summed
+        ≥ ``capture_db``. With path loss (``channel.link_budget``) the powers are the links' received
+        powers (distance, shadowing, hardware offsets); else a log-distance power d^−n
+        (``path_loss_exponent``: only the ratio matters)."""
+        channel, src = self.channel, frame.src
+        budget = channel.link_budget
+        if budget is not None:
+            signal_dbm = budget.rssi_dbm(src, dst, frame.t_start)
+            interference_mw = sum(10 ** (budget.rssi_dbm(g.src, dst, g.t_start) / 10) for g in interferers)
+            return signal_dbm - 10 * math.log10(interference_mw) >= capture_db
+        n = self.csma.path_loss_exponent  # type: ignore[union-attr]
+        d = channel.distance_m(src, dst, frame.t_start)
+        interference = sum(channel.distance_m(g.src, dst, g.t_start) ** -n for g in interferers)
+        return d > 0 and 10 * math.log10(d**-n / interference) >= capture_db
 
 
 class _Stamped(_Delivery):

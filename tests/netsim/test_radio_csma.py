@@ -128,6 +128,36 @@ def test_capture_lets_the_much_stronger_frame_through() -> None:
         assert _causes(world) == want
 
 
+def test_capture_under_path_loss_compares_the_links_received_powers() -> None:
+    """The same geometry with channel.loss = path_loss at exponent 2 (no shadowing): the links'
+    received powers give SIR 20·log10(10) = 20 dB, not the fallback's 30 dB at path_loss_exponent 3.
+    At 15 dB the near frame is captured, at 25 dB (which the fallback would pass) it is not."""
+    from netsim.channel import Channel
+    from netsim.clock import Clock
+    from netsim.medium import RadioPath
+    from netsim.pathloss import PathLoss
+    from netsim.topology import StaticTopology
+    from netsim.world import World
+
+    positions = np.array([[10.0, 0.0], [0.0, 0.0], [-100.0, 0.0]])
+    loss = PathLoss(exponent=2.0, shadowing_db=0.0)
+    assert loss.rssi_dbm(10.0) - loss.rssi_dbm(100.0) == pytest.approx(20.0)
+    assert loss.prr(100.0) > 1 - 1e-12  # no frame is lost to the path loss itself
+    for capture_db, want in (
+        (15.0, {(0, 1): "", (2, 1): "collision"}),
+        (25.0, {(0, 1): "collision", (2, 1): "collision"}),
+    ):
+        channel = Channel(ZERO, loss, seed=0)
+        channel.set_positions(lambda t: positions)
+        world = World([Clock(0.0, 0.0) for _ in range(3)], StaticTopology(3, [(0, 1), (1, 2)]), channel)
+        channel.set_radio(RadioPath(channel, _radio(127, capture_db=capture_db), 0))
+        world.attach(0, Pinger([1.0]))
+        world.attach(1, Pinger())
+        world.attach(2, Pinger([1.0]))
+        world.run(2.0)
+        assert _causes(world) == want
+
+
 def test_the_closed_form_is_the_probability_of_a_unique_smallest_backoff() -> None:
     for n, w in ((2, 8), (3, 8), (4, 4)):
         unique = 0
