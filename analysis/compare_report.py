@@ -37,14 +37,14 @@ experiment's streams (``netsim.lab``) for the local skew on mobile networks.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from analysis import plots, stats, style
+from analysis import budget, plots, stats, style
 from analysis.report import Doc, Report, scenario_as_run
 from netsim import store
 from netsim.trace import CAUSES
@@ -86,6 +86,8 @@ class Comparison:
     share of its rows lost to it, ``lost_<cause>`` (0 where none; the causes no protocol met are
     left out).
     ``window_rule``: which rule set ``steady_from_s``.
+    ``budget``: protocol and ``analysis.budget.pooled``'s columns (part, n, mean_us, sd_us, share):
+    the timestamps' error budget over its runs (empty without a radio).
     """
 
     protocols: tuple[str, ...]
@@ -97,6 +99,7 @@ class Comparison:
     convergence: pd.DataFrame
     messages: pd.DataFrame
     window_rule: str = "set by steady_from_s (--steady-from-s)"
+    budget: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     def summary(self) -> pd.DataFrame:
         """One row per protocol: steady means and paired differences, convergence, messages."""
@@ -184,6 +187,9 @@ def _point(folder: store.Folder, point: int, accuracy_s: float) -> dict[str, Any
         "skew_s": float(skew_t.median()) if skew_t.notna().any() else math.nan,
     }
     msgs = pd.concat([pd.read_parquet(f) for f in folder.files("messages", point)], ignore_index=True)
+    from netsim.lab.experiment import read_table
+
+    error_budget = budget.pooled(read_table(folder.out, "budget", point))
     node_s = scenario.n_nodes * scenario.duration_s * len(runs)
     sent = len(msgs.drop_duplicates(["run", "src", "t_send", "kind"])) if len(msgs) else 0
     messages = {
@@ -212,6 +218,7 @@ def _point(folder: store.Folder, point: int, accuracy_s: float) -> dict[str, Any
         "skews": skews,
         "runs": runs,
         "headline": headline,
+        "budget": error_budget,
     }
 
 
@@ -353,7 +360,13 @@ def comparison_tables(
     msgs = msgs[[c for c in msgs if not c.startswith("lost_") or c == "lost_fraction"] + causes]
     msgs[causes] = msgs[causes].fillna(0.0)
     steady = pd.DataFrame(rows)
-    return Comparison(tuple(names), start, accuracy_s, curves, per_run, steady, conv, msgs, rule)
+    budgets = [d["budget"].assign(protocol=n) for n, d in parts.items() if d["budget"]["n"].sum() > 0]
+    error_budget = pd.concat(budgets, ignore_index=True) if budgets else pd.DataFrame()
+    if len(error_budget):
+        error_budget = error_budget[["protocol", *error_budget.columns.drop("protocol")]]
+    return Comparison(
+        tuple(names), start, accuracy_s, curves, per_run, steady, conv, msgs, rule, error_budget
+    )
 
 
 def write_compare_report(
@@ -425,6 +438,13 @@ def write_compare_report(
             "frame was meant for — lost to each cause):"
         )
         doc.table(cmp.messages[["protocol", *causes]].rename(columns=lambda c: c.removeprefix("lost_")))
+    if len(cmp.budget):
+        doc.heading("Timestamp error budget", 2)
+        doc.text(
+            "Per protocol, the delay parts its timestamp pairs saw over every delivered message and run: "
+            "mean and SD (µs) and each part's share of their summed variance (the stamps' error variance)."
+        )
+        doc.table(cmp.budget)
     summary = cmp.summary()
     points = summary.assign(label=summary["protocol"], steady=summary["status"] == "steady")
     fig = fig_dir / "compare-accuracy-per-message.png"

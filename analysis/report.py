@@ -264,11 +264,29 @@ def _point_report(
                 )
             else:
                 _faults(doc, scenario, estimates, faults, fig_dir, tag, nodes, bool(len(time_rows)))
+    _budget(doc, folder, point, partial)
     _snapshots(doc, scenario, fig_dir, tag)
     order = int(scenario.section("report")["entropy_max_order"])
     topology = folder.files("topology", point, partial=partial)
     if order and rec["topology"] and topology:
         _entropies(doc, _first_run(topology[0]), order, fig_dir / f"fig7-{tag}.png")
+
+
+def _budget(doc: _Doc, folder: store.Folder, point: int, partial: bool) -> None:
+    """The timestamps' error budget over the runs (``analysis.budget``), if the runs had a radio."""
+    from analysis import budget
+    from netsim.lab.experiment import read_table
+
+    rows = read_table(folder.out, "budget", point, partial=partial)
+    if rows.empty:
+        return
+    doc.heading("Timestamp error budget", 3)
+    doc.text(
+        "The delay parts the protocols' timestamp pairs saw (sender's stamp to receiver's stamp) over "
+        "every delivered message and run: mean and SD (µs) and each part's share of their summed "
+        "variance — the stamps' error variance, the parts being independent given the link."
+    )
+    doc.table(budget.pooled(rows))
 
 
 def _final_rows(table: pd.DataFrame, references: list[int]) -> pd.DataFrame:

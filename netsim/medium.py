@@ -37,6 +37,7 @@ What an error budget needs: ``radio`` (the parts' models: ``Radio.variance``) an
 from __future__ import annotations
 
 import math
+from array import array
 from collections import deque
 from collections.abc import Iterator
 from heapq import heappush
@@ -52,10 +53,15 @@ from netsim.radio import SEEN, Radio, propagation_s
 from netsim.trace import LOST_AS
 from netsim.validate import ConfigError
 
-__all__ = ["Parts", "RadioPath"]
+__all__ = ["BUDGET_PARTS", "Parts", "RadioPath"]
+
+# a delivery's parts in the budget's order (``RadioPath.budget``): the parts, a delay spike, j_rx − j_tx
+BUDGET_PARTS = ("send", "access", "transmission", "propagation", "reception", "receive", "asymmetry")
+BUDGET_PARTS += ("spike", "jitter")
 
 _SEVERE = ("down", "blackout", "burst")  # fault causes that take precedence over the medium's
 _DOWN = LOST_AS["down"]
+ROUNDING = 1e-12  # a part's SD below this fraction of its mean is float rounding of a constant
 _REACH_S = 1e-4  # a frame's verdict looks at frames overlapping it within this (propagation over 30 km)
 _NONE: dict[int, Any] = {}
 
@@ -124,7 +130,13 @@ class RadioPath:
     """The channel's send path for a ``Radio``; built after the world bound the channel."""
 
     def __init__(
-        self, channel: Channel, radio: Radio, seed: int | np.random.SeedSequence, *, keep_parts: bool = False
+        self,
+        channel: Channel,
+        radio: Radio,
+        seed: int | np.random.SeedSequence,
+        *,
+        keep_parts: bool = False,
+        budget: bool = False,
     ) -> None:
         if not isinstance(radio, Radio):
             raise ConfigError(f"radio must be a netsim.radio.Radio, got {radio!r}")
@@ -140,13 +152,15 @@ class RadioPath:
         self._sfd_s = radio.sfd_s
         self._airtimes: dict[str, float] = {}
         self._plans: dict[Any, tuple[tuple[int, ...], list[Any]]] = {}  # src or (src, dst) → (targets, _plan)
-        self._plain = not self._mac_stamps and not keep_parts  # the inlined loop applies
+        self._plain = not self._mac_stamps and not keep_parts and not budget  # the inlined loop applies
         self._tx: dict[int, Iterator[tuple[float, float]]] = {}
         # src → dst → (receive-side draws, asymmetry)
         self._rx: dict[int, dict[int, tuple[Iterator[tuple[float, float, float]], float]]] = {}
         self._rx_family = rng.Family(seed, "radio_rx")
         self._asym: dict[tuple[int, int], float] = {}
         self.parts: list[Parts] | None = [] if keep_parts else None
+        # with budget, per delivered (message, receiver) its BUDGET_PARTS, flat (9 doubles each)
+        self._budget: array[float] | None = array("d") if budget else None
         # with keep_parts, per frame put on the air: (src, t_app, t_start, t_end)
         self.frames: list[tuple[int, float, float, float]] | None = [] if keep_parts else None
         csma = radio.csma
@@ -166,23 +180,26 @@ class RadioPath:
         self.send = self._send_csma if csma is not None else self._send_links
 
     def budget(self) -> dict[str, tuple[int, float, float]]:
-        """The error budget of the delivered messages kept (``keep_parts=True``): per part the
-        timestamps see (``netsim.radio.SEEN`` for this radio's ``timestamp``; ``jitter`` = j_rx − j_tx),
-        (n, mean s, variance s²) — a part's share of the stamps' error variance is its variance
-        over their sum (the parts are independent given the link)."""
-        if self.parts is None:
-            raise ConfigError("budget: build the RadioPath with keep_parts=True")
+        """The error budget of the delivered messages (``budget=True`` or ``keep_parts=True``): per
+        part the timestamps see (``netsim.radio.SEEN`` for this radio's ``timestamp``; ``jitter`` =
+        j_rx − j_tx), (n, mean s, variance s²) — a part's share of the stamps' error variance is
+        its variance over their sum (the parts are independent given the link)."""
+        if self._budget is not None:
+            kept = np.frombuffer(self._budget, dtype=np.float64).reshape(-1, len(BUDGET_PARTS))
+        elif self.parts is not None:
+            kept = np.array(
+                [(*p[3:11], p.jitter_rx - p.jitter_tx) for p in self.parts], dtype=np.float64
+            ).reshape(-1, len(BUDGET_PARTS))
+        else:
+            raise ConfigError("budget: build the RadioPath with budget=True (or keep_parts=True)")
         out = {}
         for part in SEEN[self.radio.timestamp]:
-            if part == "jitter":
-                x = np.array([p.jitter_rx - p.jitter_tx for p in self.parts])
-            else:
-                x = np.array([getattr(p, part) for p in self.parts])
-            out[part] = (
-                len(x),
-                float(x.mean()) if len(x) else math.nan,
-                float(x.var()) if len(x) else math.nan,
-            )
+            x = kept[:, BUDGET_PARTS.index(part)]
+            mean = float(x.mean()) if len(x) else math.nan
+            var = float(x.var()) if len(x) else math.nan
+            if var <= (ROUNDING * abs(mean)) ** 2:  # a constant part: 0, not rounding
+                var = 0.0
+            out[part] = (len(x), mean, var)
         return out
 
     # -- draws -------------------------------------------------------------------
@@ -262,6 +279,10 @@ class RadioPath:
             rows.append(_DOWN)
             return
         rows.append(t - t_app)
+        if self._budget is not None:
+            access = t_start - t_app - send_s
+            parts = (send_s, access, airtime, prop, reception, receive, asym, spike_s, jitter_rx - jitter_tx)
+            self._budget.extend(parts)
         if self.parts is not None:
             self.parts.append(
                 Parts(

@@ -55,6 +55,7 @@ from netsim.validate import MAX_TIME_S, ConfigError, check_int, check_nonnegativ
 
 __all__ = [
     "C_MPS",
+    "CHANNEL_KEYS",
     "PARTS",
     "SEEN",
     "SHR_BYTES",
@@ -68,6 +69,7 @@ __all__ = [
 C_MPS = 299_792_458.0  # speed of light (m/s)
 SHR_BYTES = 5  # 802.15.4 synchronization header: 4 preamble bytes + the SFD (the stamp is at its end)
 TIMESTAMPS = ("app", "mac")
+CHANNEL_KEYS = ("timestamp", "mac", "radio", "asymmetry")  # a scenario's channel keys for the radio
 PARTS = ("send", "access", "transmission", "propagation", "reception", "receive", "asymmetry")
 # what a timestamp pair (sender's stamp, receiver's rx_local_s) sees of a delivered message:
 # an app pair every part and a fault's delay spike; a mac pair the SFD-to-SFD path and the captures' jitter

@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from netsim.radio import CHANNEL_KEYS
 from netsim.trace import SCHEMAS
 from netsim.validate import ConfigError
 
@@ -84,6 +85,7 @@ BATCH_TABLES = tuple(SCHEMAS)
 LATER_TABLES: dict[str, Callable[[dict[str, Any]], bool]] = {
     "faults": lambda scenario: bool(scenario.get("faults")),
     "moments": lambda scenario: (scenario.get("record") or {}).get("estimates") == "moments",
+    "budget": lambda scenario: any(key in (scenario.get("channel") or {}) for key in CHANNEL_KEYS),
 }
 _CHUNK = 1 << 20
 MAX_POINTS = 10_000  # grid points per experiment

@@ -96,6 +96,14 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
         Column("graph_id", "int64", "Markov state, edge-set content id (range topologies) or 0 (static)"),
         Column("n_edges", "int64", "number of undirected edges"),
     ),
+    "budget": (
+        Column("run", "int64", "Monte Carlo run index"),
+        Column("part", "category", "a delay part the timestamps saw (netsim.radio.SEEN), or jitter"),
+        Column("n", "int64", "delivered (message, receiver) pairs"),
+        Column("mean_s", "float64", "the part's mean over them (s)"),
+        Column("var_s2", "float64", "its variance (s²)"),
+        Column("share", "float64", "its share of the parts' summed variance: of the stamps' error"),
+    ),
     "moments": (
         Column("run", "int64", "first run of the part: it sums the runs in [run, run + span)"),
         Column("span", "int64", "runs of the part's node in the merge tree (analysis.moments)"),

@@ -21,12 +21,12 @@ from collections.abc import Mapping
 from typing import Any
 
 from netsim.lab.fields import DELAYS, build_model, check_keys, check_table, construct, thaw
-from netsim.radio import Asymmetry, Csma, Radio
+from netsim.radio import CHANNEL_KEYS, Asymmetry, Csma, Radio
 from netsim.validate import MAX_TIME_S, ConfigError, check_int, check_nonnegative, show
 
 __all__ = ["KEYS", "radio"]
 
-KEYS = ("timestamp", "mac", "radio", "asymmetry")  # channel keys beyond delay and loss
+KEYS = CHANNEL_KEYS  # channel keys beyond delay and loss
 _CSMA = (
     "unit_backoff_s",
     "cca_s",

@@ -106,3 +106,70 @@ def test_a_dense_csma_network_with_mac_stamps_runs_and_collides(protocol: dict[s
     assert len(error) > 0 and np.isfinite(error).all()
     if protocol["name"] == "ftsp":  # mac stamps: µs-level agreement despite ms-scale access delays
         assert error.max() < 1e-4
+
+
+@pytest.mark.parametrize("timestamp", ["app", "mac"])
+def test_a_runs_error_budget_is_the_parts_its_timestamps_saw(timestamp: str) -> None:
+    """The ``budget`` table: per run one row per part the stamps see (netsim.radio.SEEN), the
+    shares of their summed variance adding to 1. Under ``mac`` the jitter part is j_rx − j_tx of
+    two N(0, σ²) captures: variance 2σ², checked within 5 SE of a variance estimate over n
+    deliveries (SE ≈ 2σ²·√(2/n)); under ``app`` the send part is U(0, 1 ms): variance 1/12 ms²
+    (SE ≈ var·√(0.8/n), the uniform's kurtosis 1.8), and the access part the link's exponential
+    delay draw, mean 1 ms + 10 µs (SE 10 µs/√n)."""
+    from netsim.radio import SEEN
+
+    sigma = 1e-6
+    channel = {
+        "timestamp": timestamp,
+        "delay": {"kind": "exponential", "mean_s": 1.01e-3, "min_s": 1e-3},
+        "radio": {"stamp_jitter_s": sigma},
+    }
+    spec = _dense(channel)
+    spec["run"]["runs"] = 2
+    budget = netsim.run(spec).budget
+    assert sorted(budget["run"].unique()) == [0, 1]
+    for _, rows in budget.groupby("run"):
+        assert list(rows["part"].astype(str)) == list(SEEN[timestamp])
+        assert rows["share"].sum() == pytest.approx(1.0, rel=1e-12)
+        part = rows.set_index(rows["part"].astype(str))
+        n = int(part["n"].iloc[0])
+        assert n > 1000 and (part["n"] == n).all()
+        if timestamp == "mac":
+            var = part.loc["jitter", "var_s2"]
+            assert abs(var - 2 * sigma**2) < 5 * 2 * sigma**2 * np.sqrt(2 / n)
+            assert part.loc["propagation", "var_s2"] == 0.0  # no positions: propagation 0
+        else:
+            send = part.loc["send", "var_s2"]
+            assert abs(send - 1e-6 / 12) < 5 * (1e-6 / 12) * np.sqrt(0.8 / n)
+            assert abs(part.loc["access", "mean_s"] - 1.01e-3) < 5 * 1e-5 / np.sqrt(n)
+            assert part.loc["send", "share"] > 0.4  # U(0, 1 ms) software times dominate the app stamp
+
+
+def test_without_a_radio_there_is_no_budget() -> None:
+    spec = _dense({})
+    assert netsim.run(spec).budget.empty
+
+
+def test_compare_mac_stamps_take_the_software_times_out_of_ftsps_error() -> None:
+    """compare-mac (CSMA, path loss) with FTSP, 1 run of 400 s, every node's time error after 250 s:
+    under ``mac`` stamps within 50 µs (the captures' 1.4 µs jitter and the regression's noise over
+    ≤ 4 hops; seen: max 7.9 µs, RMSE 3.0 µs); under ``app`` stamps on the same radio the U(0, 1 ms)
+    send and receive times (mean 1 ms, SD 0.41 ms, which compare-mac compensates 0 of) reach the
+    error: the RMSE above 300 µs (seen 17 ms: each hop adds ≈ 1 ms of uncompensated mean delay, and
+    the jitter beyond FTSP's 500 µs throw-out limit keeps clearing its tables)."""
+    errors = {}
+    for timestamp in ("mac", "app"):
+        spec = load_scenario(
+            "compare-mac",
+            overrides={
+                "run.runs": 1,
+                "estimator.iterations": 40,
+                "protocol.name": "ftsp",
+                "channel.timestamp": timestamp,
+            },
+        )
+        res = netsim.run(spec)
+        t = res.estimates[(res.estimates.quantity == "time") & (res.estimates.t >= 250.0)]
+        errors[timestamp] = t[~t.node.isin(spec.references)].error
+    assert errors["mac"].notna().all() and errors["mac"].abs().max() < 50e-6
+    assert np.sqrt((errors["app"] ** 2).mean()) > 300e-6

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Results", "check_engine", "run", "run_batch", "TABLES"]
 
-TABLES = ("estimates", "measurements", "messages", "topology", "faults", "moments")
+TABLES = ("estimates", "measurements", "messages", "topology", "faults", "moments", "budget")
 Seed = int | np.random.SeedSequence
 
 
@@ -34,6 +34,8 @@ class Results:
     ``faults``: one row per scheduled fault spec and run (empty without ``[[faults]]``).
     ``moments``: exact partial sums per (quantity, node, k) when record.estimates =
     "moments" (then ``estimates`` is empty; ``analysis.moments`` merges and summarizes).
+    ``budget``: per des run with a radio (``channel.timestamp``/``mac``/``radio``/``asymmetry``)
+    the error budget of the delivered messages' timestamps, one row per part they saw.
     """
 
     scenario: Scenario
@@ -44,6 +46,7 @@ class Results:
     topology: pd.DataFrame
     faults: pd.DataFrame
     moments: pd.DataFrame = field(default_factory=lambda: _empty())
+    budget: pd.DataFrame = field(default_factory=lambda: _empty())
 
     def tables(self) -> dict[str, pd.DataFrame]:
         return {name: getattr(self, name) for name in TABLES}

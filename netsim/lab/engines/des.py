@@ -177,7 +177,7 @@ def build_world(scenario: Scenario, run: int, seed: Any, trace: Trace) -> World:
     world = World(clocks, topology, channel, run=run, trace=trace)
     radio = scenario.radio()
     if radio is not None:  # timestamps, parts, asymmetry, CSMA: the radio path (netsim.medium)
-        channel.set_radio(RadioPath(channel, radio, rng.child(ss, "radio")))
+        channel.set_radio(RadioPath(channel, radio, rng.child(ss, "radio"), budget=trace["budget"].enabled))
     plan = faultspec.specs(scenario.section("faults"), region=_regions(scenario, ss))
     stepped = frozenset(f.node for _, f in plan if isinstance(f, ClockStep | FrequencyStep))
     recorder = _Recorder(world, scenario, clocks, drift, refs, scenario.truth(skew_ppm, offset_s), stepped)
@@ -286,6 +286,17 @@ def _observe_clocks(
     schedule(0.0)
 
 
+def _record_budget(world: World, table: Table) -> None:
+    """The run's error budget (``RadioPath.budget``): a row per part its timestamps saw."""
+    path = world.channel.radio_path
+    if path is None or not table.enabled:
+        return
+    budget = path.budget()
+    total = sum(var for _, _, var in budget.values() if var == var)
+    for part, (n, mean, var) in budget.items():
+        table.append(world.run_id, part, n, mean, var, var / total if total > 0 else math.nan)
+
+
 def run_des(scenario: Scenario, *, start: int, stop: int, seed: Any) -> Results:
     """Runs start … stop − 1, each its own world on the streams keyed ("des", run)."""
     from netsim.lab.engines import TABLES, Results
@@ -297,7 +308,9 @@ def run_des(scenario: Scenario, *, start: int, stop: int, seed: Any) -> Results:
         rows = trace["estimates"]
         if plan.filtered and rows.enabled:  # every_k, nodes: filtered as appended
             trace.tables["estimates"] = RowFilter(rows, plan)  # type: ignore[assignment]
-        build_world(scenario, run, seed, trace).run(until)
+        world = build_world(scenario, run, seed, trace)
+        world.run(until)
+        _record_budget(world, trace["budget"])
         if isinstance(trace["estimates"], RowFilter):
             trace["estimates"].flush()
             trace.tables["estimates"] = rows
