@@ -328,7 +328,7 @@ def seam_tables(key: str) -> dict[str, pd.DataFrame]:
     res = netsim.run(load_scenario(name, overrides=overrides), engine=engine)
     got = {}
     for table, df in res.tables().items():
-        if table in ("faults", "moments"):  # issues 13 and 14: empty without [[faults]] / moments mode
+        if table in ("faults", "moments", "budget"):  # empty without [[faults]] / moments mode / a radio
             assert df.empty
             continue
         if engine == "des" and table == "estimates":
