@@ -186,10 +186,11 @@ def main() -> None:
     print(f"kernel, mean degree {sparse_degree:.2f}: {sparse:,.0f} delivered msgs/s")
     for line in wsnsimpy_lines(args.duration_s, best_kernel):
         print(line)
-    costs = {
-        mac: min(mac_cost(args.duration_s / 2, mac)[0] for _ in range(args.repeats))
-        for mac in ("none", "csma")
-    }
+    runs: dict[str, list[float]] = {"none": [], "csma": []}
+    for _ in range(args.repeats):  # interleaved: the machine's load drifts between runs
+        for mac in runs:
+            runs[mac].append(mac_cost(args.duration_s / 2, mac)[0])
+    costs = {mac: min(times) for mac, times in runs.items()}
     print(
         f"mac csma vs none: {costs['csma']:.1f} vs {costs['none']:.1f} CPU µs per delivered message "
         f"({costs['csma'] / costs['none']:.2f}×, target ≤ 2×)"
