@@ -116,9 +116,16 @@ def setup_lines(spec: Mapping[str, Any], engine: str, runs: int, swept: Collecti
         )
     else:
         ch, clocks = spec["channel"], spec.get("clocks", {})
+        mac, stamps = ch.get("mac", "none"), ch.get("timestamp", "app")
+        radio = "" if mac == "none" and stamps == "app" else f"; MAC {mac}, {stamps} timestamps"
+        for table in ("radio", "asymmetry"):
+            if ch.get(table):
+                rest = ", ".join(f"{k} = {fmt_value(v)}" for k, v in ch[table].items())
+                radio += f"; {table} ({rest})"
+        delay = "the MAC's access" if mac == "csma" else _kind(ch["delay"], "channel.delay", swept)
         lines.append(
-            f"Channel (as run): delay {_kind(ch['delay'], 'channel.delay', swept)}; "
-            f"loss {_kind(ch['loss'], 'channel.loss', swept)}. "
+            f"Channel (as run): delay {delay}; "
+            f"loss {_kind(ch['loss'], 'channel.loss', swept)}{radio}. "
             f"Clocks: drift {fmt_value(clocks.get('drift'))}, "
             f"read jitter {fmt_value(clocks.get('read_jitter_s'))} s, "
             f"resolution {fmt_value(clocks.get('resolution_s'))} s."

@@ -173,3 +173,16 @@ def test_compare_mac_stamps_take_the_software_times_out_of_ftsps_error() -> None
         errors[timestamp] = t[~t.node.isin(spec.references)].error
     assert errors["mac"].notna().all() and errors["mac"].abs().max() < 50e-6
     assert np.sqrt((errors["app"] ** 2).mean()) > 300e-6
+
+
+def test_the_reports_setup_line_names_the_radio() -> None:
+    from analysis import provenance
+
+    mac = provenance.setup_lines(load_scenario("compare-mac").to_dict(), "des", 8)
+    assert any(
+        line.startswith("Channel (as run): delay the MAC's access; loss path_loss (")
+        and "; MAC csma, mac timestamps; radio (frame_bytes = 40, stamp_jitter_s = 1e-06)." in line
+        for line in mac
+    )
+    grid = provenance.setup_lines(load_scenario("compare-grid").to_dict(), "des", 8)
+    assert any(line.startswith("Channel (as run): delay exponential") and "MAC" not in line for line in grid)
