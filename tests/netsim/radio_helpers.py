@@ -10,6 +10,7 @@ import numpy as np
 from netsim.channel import Channel
 from netsim.clock import Clock
 from netsim.delay import ConstantDelay, DelayModel
+from netsim.loss import LossModel
 from netsim.medium import RadioPath
 from netsim.node import Application
 from netsim.radio import Radio
@@ -23,6 +24,7 @@ def radio_world(
     radio: Radio,
     *,
     delay: DelayModel | None = None,
+    loss: LossModel | None = None,
     positions: np.ndarray | None = None,
     offsets_s: Sequence[float] | None = None,
     seed: int = 0,
@@ -30,7 +32,7 @@ def radio_world(
     """A world of ``n`` nodes with skew 0 (offsets ``offsets_s``) whose channel sends through ``radio``."""
     offsets = offsets_s if offsets_s is not None else [0.0] * n
     clocks = [Clock(0.0, float(o)) for o in offsets]
-    channel = Channel(delay if delay is not None else ConstantDelay(0.0), seed=seed)
+    channel = Channel(delay if delay is not None else ConstantDelay(0.0), loss, seed=seed)
     if positions is not None:
         where = np.asarray(positions, dtype=float)
         channel.set_positions(lambda t: where)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import defaultdict
+from typing import Any
 
 import numpy as np
 import pytest
@@ -111,51 +112,39 @@ def test_a_transmitting_receiver_hears_nothing_and_a_third_node_hears_a_collisio
     }
 
 
+# receiver 1 at the origin, sender 0 at 10 m, sender 2 at 100 m (hidden from 0)
+HIDDEN_AT = np.array([[10.0, 0.0], [0.0, 0.0], [-100.0, 0.0]])
+
+
+def _hidden_pair_causes(capture_db: float, **world: Any) -> dict[tuple[int, int], str]:
+    """0 and 2 (hidden from each other) send 127-byte frames at 1 s; the causes at 1."""
+    world_, _ = radio_world(
+        3, [(0, 1), (1, 2)], _radio(127, capture_db=capture_db), positions=HIDDEN_AT, **world
+    )
+    world_.attach(0, Pinger([1.0]))
+    world_.attach(1, Pinger())
+    world_.attach(2, Pinger([1.0]))
+    world_.run(2.0)
+    return _causes(world_)
+
+
 def test_capture_lets_the_much_stronger_frame_through() -> None:
-    # receiver 1 at the origin, sender 0 at 10 m, sender 2 at 100 m (hidden from 0): SIR 30·log10(10) = 30 dB
-    positions = np.array([[10.0, 0.0], [0.0, 0.0], [-100.0, 0.0]])
-    for capture_db, want in (
-        (10.0, {(0, 1): "", (2, 1): "collision"}),
-        (40.0, {(0, 1): "collision", (2, 1): "collision"}),
-    ):
-        world, path = radio_world(
-            3, [(0, 1), (1, 2)], _radio(127, capture_db=capture_db), positions=positions
-        )
-        world.attach(0, Pinger([1.0]))
-        world.attach(1, Pinger())
-        world.attach(2, Pinger([1.0]))
-        world.run(2.0)
-        assert _causes(world) == want
+    # SIR 30·log10(10) = 30 dB (the fallback's log-distance power, path_loss_exponent 3)
+    assert _hidden_pair_causes(10.0) == {(0, 1): "", (2, 1): "collision"}
+    assert _hidden_pair_causes(40.0) == {(0, 1): "collision", (2, 1): "collision"}
 
 
 def test_capture_under_path_loss_compares_the_links_received_powers() -> None:
     """The same geometry with channel.loss = path_loss at exponent 2 (no shadowing): the links'
     received powers give SIR 20·log10(10) = 20 dB, not the fallback's 30 dB at path_loss_exponent 3.
     At 15 dB the near frame is captured, at 25 dB (which the fallback would pass) it is not."""
-    from netsim.channel import Channel
-    from netsim.clock import Clock
-    from netsim.medium import RadioPath
     from netsim.pathloss import PathLoss
-    from netsim.topology import StaticTopology
-    from netsim.world import World
 
-    positions = np.array([[10.0, 0.0], [0.0, 0.0], [-100.0, 0.0]])
     loss = PathLoss(exponent=2.0, shadowing_db=0.0)
     assert loss.rssi_dbm(10.0) - loss.rssi_dbm(100.0) == pytest.approx(20.0)
     assert loss.prr(100.0) > 1 - 1e-12  # no frame is lost to the path loss itself
-    for capture_db, want in (
-        (15.0, {(0, 1): "", (2, 1): "collision"}),
-        (25.0, {(0, 1): "collision", (2, 1): "collision"}),
-    ):
-        channel = Channel(ZERO, loss, seed=0)
-        channel.set_positions(lambda t: positions)
-        world = World([Clock(0.0, 0.0) for _ in range(3)], StaticTopology(3, [(0, 1), (1, 2)]), channel)
-        channel.set_radio(RadioPath(channel, _radio(127, capture_db=capture_db), 0))
-        world.attach(0, Pinger([1.0]))
-        world.attach(1, Pinger())
-        world.attach(2, Pinger([1.0]))
-        world.run(2.0)
-        assert _causes(world) == want
+    assert _hidden_pair_causes(15.0, loss=loss) == {(0, 1): "", (2, 1): "collision"}
+    assert _hidden_pair_causes(25.0, loss=loss) == {(0, 1): "collision", (2, 1): "collision"}
 
 
 def test_the_closed_form_is_the_probability_of_a_unique_smallest_backoff() -> None:
