@@ -64,6 +64,7 @@ _DOWN = LOST_AS["down"]
 ROUNDING = 1e-12  # a part's SD below this fraction of its mean is float rounding of a constant
 _REACH_S = 1e-4  # a frame's verdict looks at frames overlapping it within this (propagation over 30 km)
 _NONE: dict[int, Any] = {}
+_NO_FRAMES: list[Any] = []  # no overlapping frames (never appended to)
 
 
 def _disjoint(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
@@ -103,6 +104,20 @@ class Backoffs:
             block = self._block = self._gen.random(BLOCK).tolist()
             block.reverse()  # popped from the end: the block's first draw first
         return int(block.pop() * (1 << be))
+
+
+class _PerNode(dict):  # type: ignore[type-arg]
+    """node → its stream, made by ``make(node)`` on first use (one lookup per use, no branch)."""
+
+    __slots__ = ("_make",)
+
+    def __init__(self, make: Any) -> None:
+        super().__init__()
+        self._make = make
+
+    def __missing__(self, node: int) -> Any:
+        stream = self[node] = self._make(node)
+        return stream
 
 
 class _Frame:
@@ -146,16 +161,21 @@ class RadioPath:
         self._env = channel._env
         self._nodes = [getattr(receive, "__self__", None) for receive in channel._receivers]
         self._mac_stamps = radio.timestamp == "mac"
+        self._jittered = radio.jittered  # the draws hold the stamps' jitter (else it is 0)
         if self._mac_stamps and any(not hasattr(n, "_deliver_stamped") for n in self._nodes):
             raise ConfigError("timestamp = 'mac' needs the channel's receivers to be Node._deliver")
         self._stamped = (self._deliver_mac,)
         self._sfd_s = radio.sfd_s
         self._airtimes: dict[str, float] = {}
         self._plans: dict[Any, tuple[tuple[int, ...], list[Any]]] = {}  # src or (src, dst) → (targets, _plan)
-        self._plain = not self._mac_stamps and not keep_parts and not budget  # the inlined loop applies
-        self._tx: dict[int, Iterator[tuple[float, float]]] = {}
-        # src → dst → (receive-side draws, asymmetry)
-        self._rx: dict[int, dict[int, tuple[Iterator[tuple[float, float, float]], float]]] = {}
+        self._plain = not self._mac_stamps and not keep_parts  # the inlined loop of _end applies
+        assert not (self._plain and self._jittered)  # app stamps: no jitter drawn
+        # src → its send-side draws (per frame the send part, then the transmit jitter if drawn)
+        self._tx: dict[int, Iterator[float]] = _PerNode(
+            lambda src: radio.tx_draws(rng.generator(seed, "radio_tx", src))
+        )
+        # src → dst → (receive-side draws: per frame reception, receive, jitter if drawn; asymmetry)
+        self._rx: dict[int, dict[int, tuple[Iterator[float], float]]] = {}
         self._rx_family = rng.Family(seed, "radio_rx")
         self._asym: dict[tuple[int, int], float] = {}
         self.parts: list[Parts] | None = [] if keep_parts else None
@@ -166,7 +186,7 @@ class RadioPath:
         csma = radio.csma
         self.csma = csma
         if csma is not None:
-            self._mac: dict[int, Backoffs] = {}
+            self._mac: dict[int, Backoffs] = _PerNode(lambda src: Backoffs(rng.generator(seed, "mac", src)))
             self._busy: set[int] = set()
             self._queued: dict[int, deque[_Frame]] = {}
             self._air: list[_Frame] = []  # frames on the air, about to be, or recently ended
@@ -177,6 +197,7 @@ class RadioPath:
             self.dropped_down = 0  # frames dropped in the MAC because their sender crashed
             self._on_cca, self._on_end = (self._cca,), (self._end,)
             self._unit_s, self._cca_s = csma.unit_backoff_s, csma.cca_s
+            self._min_be, self._turnaround_s = csma.min_be, csma.turnaround_s
         self.send = self._send_csma if csma is not None else self._send_links
 
     def budget(self) -> dict[str, tuple[int, float, float]]:
@@ -204,12 +225,11 @@ class RadioPath:
 
     # -- draws -------------------------------------------------------------------
     def _tx_draw(self, src: int) -> tuple[float, float]:
-        stream = self._tx.get(src)
-        if stream is None:
-            stream = self._tx[src] = self.radio.tx_draws(rng.generator(self._seed, "radio_tx", src))
-        return next(stream)
+        """A frame's send part and transmit-stamp jitter."""
+        tx = self._tx[src]
+        return next(tx), next(tx) if self._jittered else 0.0
 
-    def _rx_link(self, src: int, dst: int) -> tuple[Iterator[tuple[float, float, float]], float]:
+    def _rx_link(self, src: int, dst: int) -> tuple[Iterator[float], float]:
         """The directed link's receive-side draws and asymmetry, made on first use."""
         out = self._rx.setdefault(src, {})
         link = out[dst] = (
@@ -235,7 +255,7 @@ class RadioPath:
         kept under ``key`` (src for a broadcast, (src, dst) for a unicast) while the topology hands
         out the same neighbour tuple (as the channel's plans)."""
         plan = self._plans.get(key)
-        if plan is None or plan[0] != targets:
+        if plan is None or (plan[0] is not targets and plan[0] != targets):  # identity first: the usual case
             rx = self._rx.get(src, _NONE)
             entries = []
             for dst in targets:
@@ -270,7 +290,8 @@ class RadioPath:
         if link is None:
             link = self._rx_link(src, dst)
         draws, asym = link
-        reception, receive, jitter_rx = next(draws)
+        reception, receive = next(draws), next(draws)
+        jitter_rx = next(draws) if self._jittered else 0.0
         airtime = self._airtime(message.kind)
         channel = self.channel
         prop = propagation_s(channel.distance_m(src, dst, t_start)) if channel.positions is not None else 0.0
@@ -361,46 +382,42 @@ class RadioPath:
         src = message.src
         frame.src, frame.message, frame.t_app = src, message, now
         frame.send_s, frame.jitter_tx = self._tx_draw(src)
-        if src in self._busy:
+        frame.nb, frame.be = 0, self._min_be  # CSMA-CA's start: NB = 0, BE = macMinBE
+        busy = self._busy
+        if src in busy:
             self._queued.setdefault(src, deque()).append(frame)
         else:
-            self._busy.add(src)
-            self._start_csma(frame, now + frame.send_s)
-
-    def _start_csma(self, frame: _Frame, t: float) -> None:
-        """CSMA-CA from ``t`` (the frame in the MAC): NB = 0, BE = macMinBE, the first backoff."""
-        frame.nb, frame.be = 0, self.csma.min_be  # type: ignore[union-attr]
-        self._backoff(frame, t)
+            busy.add(src)
+            self._backoff(frame, now + frame.send_s)
 
     def _backoff(self, frame: _Frame, t: float) -> None:
         """The random backoff from ``t``, then the clear-channel assessment (``_cca`` at its end)."""
-        backoffs = self._mac.get(frame.src)
-        if backoffs is None:
-            backoffs = self._mac[frame.src] = Backoffs(rng.generator(self._seed, "mac", frame.src))
         frame.callbacks = self._on_cca
         env = self._env
-        t_cca = t + backoffs.slots(frame.be) * self._unit_s + self._cca_s
+        t_cca = t + self._mac[frame.src].slots(frame.be) * self._unit_s + self._cca_s
         heappush(env._queue, (t_cca, NORMAL, next(env._eid), frame))
 
     def _cca(self, frame: _Frame) -> None:
         """The clear-channel assessment over [now − cca_s, now] ends: transmit, back off or give up."""
-        csma, channel = self.csma, self.channel
-        assert csma is not None
+        channel = self.channel
         now, src = self._env._now, frame.src
         if src in channel._down:  # crashed while in the MAC: nothing is sent
             self.dropped_down += 1
             self._next(src)
             return
         hears = channel._topology.neighbors(src, now)
-        since = now - csma.cca_s
+        air = self._air
+        since = now - self._cca_s
         busy = False
-        for other in self._air:
+        for other in air:
             if other.t_end > since and other.t_start < now and other.src in hears:
                 p = self._propagation(other.src, src, other.t_start) if channel.positions is not None else 0.0
                 if other.t_start + p < now and other.t_end + p > since:
                     busy = True
                     break
         if busy:
+            csma = self.csma
+            assert csma is not None
             frame.nb += 1
             if frame.nb > csma.max_backoffs:
                 self._give_up(frame, hears)
@@ -415,14 +432,18 @@ class RadioPath:
             frame.targets = audience
         else:
             frame.targets = (message.dst,)  # out of range: a row with cause range, the frame still sent
-        frame.t_start = now + csma.turnaround_s
-        frame.t_end = frame.t_start + self._airtime(message.kind)
-        self._air.append(frame)
+        kind = message.kind
+        airtime = self._airtimes.get(kind)
+        if airtime is None:
+            airtime = self._airtime(kind)
+        t_start = frame.t_start = now + self._turnaround_s
+        t_end = frame.t_end = t_start + airtime
+        air.append(frame)
         if self.frames is not None:
-            self.frames.append((src, frame.t_app, frame.t_start, frame.t_end))
+            self.frames.append((src, frame.t_app, t_start, t_end))
         frame.callbacks = self._on_end
         env = self._env
-        heappush(env._queue, (frame.t_end, NORMAL, next(env._eid), frame))
+        heappush(env._queue, (t_end, NORMAL, next(env._eid), frame))
 
     def _give_up(self, frame: _Frame, hears: Any) -> None:
         """CSMA failed (macMaxCSMABackoffs): lost for every receiver, cause ``access``."""
@@ -447,36 +468,40 @@ class RadioPath:
             frame = queued.popleft()
             now = self._env._now
             t_mac = frame.t_app + frame.send_s
-            self._start_csma(frame, t_mac if t_mac > now else now)
+            self._backoff(frame, t_mac if t_mac > now else now)
         else:
             self._busy.discard(src)
+
+    def _overlapping(self, frame: _Frame, now: float) -> list[_Frame]:
+        """The other frames on the air within ``_REACH_S`` of ``frame`` (ending now) that a receiver of
+        it hears or that one of them sent; frames ended beyond an ended frame's reach are dropped."""
+        air = self._air
+        cutoff = now - self._keep_s
+        if air[0].t_end < cutoff:
+            air = self._air = [g for g in air if g.t_end >= cutoff]
+        lo, hi = frame.t_start - _REACH_S, now + _REACH_S
+        audience = frame.audience
+        overlapping = _NO_FRAMES
+        for g in air:  # a loop, not a comprehension: usually none overlaps (one call less)
+            if g.t_start < hi and g.t_end > lo and g is not frame:
+                if g.src in audience or not _disjoint(audience, g.audience):
+                    if overlapping is _NO_FRAMES:
+                        overlapping = []
+                    overlapping.append(g)
+        return overlapping
 
     def _end(self, frame: _Frame) -> None:
         """The frame's last bit left: every receiver's verdict, its row and its delivery."""
         channel = self.channel
         now, src, message = self._env._now, frame.src, frame.message
         t_start, t_app = frame.t_start, frame.t_app
-        air = self._air
-        if len(air) > 1:
-            cutoff = now - self._keep_s
-            if air[0].t_end < cutoff:
-                air = self._air = [g for g in air if g.t_end >= cutoff]
-            reach = _REACH_S
-            overlapping = [
-                g for g in air if g is not frame and g.t_start < now + reach and g.t_end > t_start - reach
-            ]
-            if overlapping:  # only frames a receiver of this one hears, or sent by one of them
-                audience = frame.audience
-                overlapping = [
-                    g for g in overlapping if g.src in audience or not _disjoint(audience, g.audience)
-                ]
-        else:
-            overlapping = []
+        overlapping = self._overlapping(frame, now) if len(self._air) > 1 else _NO_FRAMES
         targets = frame.targets
         sends = channel._sends
         rows = sends.rows
         sends.heads += (channel._run, t_app, src, message.kind, targets)
-        if message.dst != BROADCAST and message.dst not in frame.audience:
+        dst = message.dst
+        if dst != BROADCAST and dst not in frame.audience:
             rows.append(LOST_AS["range"])
         elif channel._faulty or not self._plain or channel.positions is not None:
             active = channel.active_windows(t_start) if channel._windows else []
@@ -498,26 +523,37 @@ class RadioPath:
                     self._land(
                         message, dst, t_app, frame.send_s, t_start, frame.jitter_tx, spike, t_start, rows
                     )
-        else:  # no faults, app stamps, no positions: the same verdicts, inlined
+        else:
+            # No faults, app stamps, no positions: _land's verdicts and rows, inlined (its checks
+            # and calls are half the cost per delivery); test_radio_csma checks the two agree.
+            key = src if dst == BROADCAST else (src, dst)
+            plan = self._plans.get(key)
+            entries = plan[1] if plan is not None and plan[0] is targets else self._plan(src, targets, key)
             env = self._env
-            queue, eid = env._queue, env._eid
-            t_air = t_start + self._airtime(message.kind)
-            key = src if message.dst == BROADCAST else (src, message.dst)
-            for dst, link, draws, asym, callbacks in self._plan(src, targets, key):
+            queue, eid, record = env._queue, env._eid, rows.append
+            t_air = frame.t_end  # t_start + airtime
+            budget = self._budget
+            for dst, link, draws, asym, callbacks in entries:
                 if next(link) == -1.0:  # LOST: the loss model
                     if overlapping:
-                        rows.append(LOST_AS[self._medium_verdict(frame, dst, overlapping, False) or "loss"])
+                        record(LOST_AS[self._medium_verdict(frame, dst, overlapping, False) or "loss"])
                     else:
-                        rows.append(-1.0)
+                        record(-1.0)
                     continue
                 if overlapping:
                     medium = self._medium_verdict(frame, dst, overlapping, False)
                     if medium:
-                        rows.append(LOST_AS[medium])
+                        record(LOST_AS[medium])
                         continue
-                reception, receive, _ = next(draws)
+                reception, receive = next(draws), next(draws)  # and no jitter: app stamps
                 t = t_air + asym + reception + receive
-                rows.append(t - t_app)
+                record(t - t_app)
+                if budget is not None:  # _land's parts (no positions: propagation 0; no faults: spike 0)
+                    send_s = frame.send_s
+                    access = t_start - t_app - send_s
+                    airtime = self._airtimes[message.kind]
+                    jitter = 0.0 - frame.jitter_tx
+                    budget.extend((send_s, access, airtime, 0.0, reception, receive, asym, 0.0, jitter))
                 delivery = _Delivery()
                 delivery.callbacks, delivery._value = callbacks, message
                 heappush(queue, (t, NORMAL, next(eid), delivery))
