@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from netsim.delay import ConstantDelay
-from netsim.radio import Csma, Radio, first_frame_success
+from netsim.radio import Asymmetry, Csma, Radio, first_frame_success
 from tests.netsim.radio_helpers import Pinger, radio_world
 
 ZERO = ConstantDelay(0.0)
@@ -207,3 +207,46 @@ def test_faults_apply_on_the_radio_path(mac: str) -> None:
     late = rows[rows.t_send > 3.9]
     assert ((late.t_recv - late.t_send) > 0.25).all()  # the spike delays the delivery
     assert len(receiver.got) == 6 and senders[0].got == []
+
+
+def _contended(general: bool) -> tuple[Any, Any, list[Pinger]]:
+    """7 nodes (a ring with chords: hidden terminals), 20 % loss, the radio's random parts, app
+    stamps; broadcasts at shared instants (collisions, busy channels) and unicasts, the budget kept.
+    ``general``: every delivery through ``RadioPath._land`` instead of ``_end``'s inlined loop."""
+    from netsim.channel import Channel
+    from netsim.clock import Clock
+    from netsim.loss import BernoulliLoss
+    from netsim.medium import RadioPath
+    from netsim.topology import StaticTopology
+    from netsim.world import World
+
+    n = 7
+    edges = [(u, (u + 1) % n) for u in range(n)] + [(0, 3), (1, 5), (2, 6)]
+    channel = Channel(ConstantDelay(0.0), BernoulliLoss(0.2), seed=3)
+    world = World([Clock(0.0, 0.1 * u) for u in range(n)], StaticTopology(n, edges), channel)
+    radio = Radio(csma=Csma(), asymmetry=Asymmetry(("uniform", 0.0, 1e-4)))
+    path = RadioPath(channel, radio, 3, budget=True)
+    path._plain = not general
+    channel.set_radio(path)
+
+    def times(u: int) -> list[float]:  # every other round at a shared instant, the rest staggered
+        return [0.5 + 0.25 * k + (0.013 * u if k % 2 else 0.0) for k in range(40)]
+
+    apps = [world.attach(u, Pinger(times(u), dst=None if u % 3 else (u + 1) % n)) for u in range(n)]
+    world.run(12.0)
+    return world, path, apps
+
+
+def test_the_inlined_verdict_loop_agrees_with_the_general_path() -> None:
+    # _end inlines _land for app stamps without faults or positions: the same rows (bit for bit:
+    # the same draws in the same order, the same sums), deliveries and error budget
+    fast, fast_path, fast_apps = _contended(general=False)
+    slow, slow_path, slow_apps = _contended(general=True)
+    rows = fast.trace.to_frame("messages")
+    assert rows.equals(slow.trace.to_frame("messages"))
+    causes = set(rows.cause.astype(str))
+    assert {"", "loss", "collision", "half_duplex"} <= causes  # it reaches the medium's verdicts
+    assert [a.got for a in fast_apps] == [a.got for a in slow_apps]
+    assert sum(len(a.got) for a in fast_apps) > 200
+    assert fast_path.budget() == slow_path.budget()
+    assert np.array_equal(np.asarray(fast_path._budget), np.asarray(slow_path._budget))
