@@ -161,6 +161,7 @@ class RadioPath:
         self._env = channel._env
         self._nodes = [getattr(receive, "__self__", None) for receive in channel._receivers]
         self._mac_stamps = radio.timestamp == "mac"
+        self._jittered = radio.jittered  # the draws hold the stamps' jitter (else it is 0)
         if self._mac_stamps and any(not hasattr(n, "_deliver_stamped") for n in self._nodes):
             raise ConfigError("timestamp = 'mac' needs the channel's receivers to be Node._deliver")
         self._stamped = (self._deliver_mac,)
@@ -168,12 +169,13 @@ class RadioPath:
         self._airtimes: dict[str, float] = {}
         self._plans: dict[Any, tuple[tuple[int, ...], list[Any]]] = {}  # src or (src, dst) → (targets, _plan)
         self._plain = not self._mac_stamps and not keep_parts  # the inlined loop of _end applies
-        # src → its send-side draws (per frame: the send part, the transmit jitter)
-        self._tx: dict[int, Iterator[tuple[float, float]]] = _PerNode(
+        assert not (self._plain and self._jittered)  # app stamps: no jitter drawn
+        # src → its send-side draws (per frame the send part, then the transmit jitter if drawn)
+        self._tx: dict[int, Iterator[float]] = _PerNode(
             lambda src: radio.tx_draws(rng.generator(seed, "radio_tx", src))
         )
-        # src → dst → (receive-side draws, asymmetry)
-        self._rx: dict[int, dict[int, tuple[Iterator[tuple[float, float, float]], float]]] = {}
+        # src → dst → (receive-side draws: per frame reception, receive, jitter if drawn; asymmetry)
+        self._rx: dict[int, dict[int, tuple[Iterator[float], float]]] = {}
         self._rx_family = rng.Family(seed, "radio_rx")
         self._asym: dict[tuple[int, int], float] = {}
         self.parts: list[Parts] | None = [] if keep_parts else None
@@ -222,7 +224,12 @@ class RadioPath:
         return out
 
     # -- draws -------------------------------------------------------------------
-    def _rx_link(self, src: int, dst: int) -> tuple[Iterator[tuple[float, float, float]], float]:
+    def _tx_draw(self, src: int) -> tuple[float, float]:
+        """A frame's send part and transmit-stamp jitter."""
+        tx = self._tx[src]
+        return next(tx), next(tx) if self._jittered else 0.0
+
+    def _rx_link(self, src: int, dst: int) -> tuple[Iterator[float], float]:
         """The directed link's receive-side draws and asymmetry, made on first use."""
         out = self._rx.setdefault(src, {})
         link = out[dst] = (
@@ -283,7 +290,8 @@ class RadioPath:
         if link is None:
             link = self._rx_link(src, dst)
         draws, asym = link
-        reception, receive, jitter_rx = next(draws)
+        reception, receive = next(draws), next(draws)
+        jitter_rx = next(draws) if self._jittered else 0.0
         airtime = self._airtime(message.kind)
         channel = self.channel
         prop = propagation_s(channel.distance_m(src, dst, t_start)) if channel.positions is not None else 0.0
@@ -342,7 +350,7 @@ class RadioPath:
         targets = channel._targets(message, now)  # a unicast out of range: its row, cause range
         if not targets:
             return
-        send_s, jitter_tx = next(self._tx[src])
+        send_s, jitter_tx = self._tx_draw(src)
         sends = channel._sends
         rows = sends.rows
         sends.heads += (channel._run, now, src, message.kind, targets)
@@ -373,7 +381,7 @@ class RadioPath:
         frame = _Frame()
         src = message.src
         frame.src, frame.message, frame.t_app = src, message, now
-        frame.send_s, frame.jitter_tx = next(self._tx[src])
+        frame.send_s, frame.jitter_tx = self._tx_draw(src)
         frame.nb, frame.be = 0, self._min_be  # CSMA-CA's start: NB = 0, BE = macMinBE
         busy = self._busy
         if src in busy:
@@ -537,14 +545,14 @@ class RadioPath:
                     if medium:
                         record(LOST_AS[medium])
                         continue
-                reception, receive, jitter_rx = next(draws)
+                reception, receive = next(draws), next(draws)  # and no jitter: app stamps
                 t = t_air + asym + reception + receive
                 record(t - t_app)
                 if budget is not None:  # _land's parts (no positions: propagation 0; no faults: spike 0)
                     send_s = frame.send_s
                     access = t_start - t_app - send_s
                     airtime = self._airtimes[message.kind]
-                    jitter = jitter_rx - frame.jitter_tx
+                    jitter = 0.0 - frame.jitter_tx
                     budget.extend((send_s, access, airtime, 0.0, reception, receive, asym, 0.0, jitter))
                 delivery = _Delivery()
                 delivery.callbacks, delivery._value = callbacks, message

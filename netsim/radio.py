@@ -46,7 +46,6 @@ import math
 from array import array
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -220,16 +219,23 @@ class Radio:
         """From the frame's first bit to the end of its SFD, where a ``mac`` stamp is taken."""
         return SHR_BYTES * 8 / self.bit_rate_bps
 
-    def tx_draws(self, gen: np.random.Generator) -> Iterator[tuple[float, float]]:
-        """A sender's per-frame draws: (send part, transmit-stamp jitter), a block at a time (the
-        jitter is drawn for ``mac`` stamps only: an ``app`` stamp has no capture, its jitter is 0)."""
-        return _pairs(self.send.blocks(gen), _normals(gen, self._capture_jitter_s))
+    def tx_draws(self, gen: np.random.Generator) -> Iterator[float]:
+        """A sender's per-frame draws, one float at a time: the send part, then the transmit-stamp
+        jitter if ``jittered`` (else it is 0: an ``app`` stamp has no capture), a block at a time."""
+        return _flat(self.send.blocks(gen), *self._jitter_blocks(gen))
 
-    def rx_draws(self, gen: np.random.Generator) -> Iterator[tuple[float, float, float]]:
-        """A directed link's per-frame draws: (reception part, receive part, receive-stamp jitter)."""
-        return _pairs(
-            self.reception.blocks(gen), self.receive.blocks(gen), _normals(gen, self._capture_jitter_s)
-        )
+    def rx_draws(self, gen: np.random.Generator) -> Iterator[float]:
+        """A directed link's per-frame draws, one float at a time: the reception part, the receive
+        part, then the receive-stamp jitter if ``jittered``."""
+        return _flat(self.reception.blocks(gen), self.receive.blocks(gen), *self._jitter_blocks(gen))
+
+    @property
+    def jittered(self) -> bool:
+        """Whether the stamps' capture jitter is drawn (``mac`` stamps, ``stamp_jitter_s`` > 0)."""
+        return self._capture_jitter_s > 0
+
+    def _jitter_blocks(self, gen: np.random.Generator) -> tuple[Iterator[np.ndarray], ...]:
+        return (_normal_blocks(gen, self._capture_jitter_s),) if self.jittered else ()
 
     @property
     def _capture_jitter_s(self) -> float:
@@ -248,33 +254,23 @@ class Radio:
         return 2 * self._capture_jitter_s**2
 
 
-def _normals(gen: np.random.Generator, std: float) -> Iterator[np.ndarray]:
-    if std == 0:
-        return itertools.repeat(np.zeros(BLOCK))
-    return _normal_blocks(gen, std)
-
-
 def _normal_blocks(gen: np.random.Generator, std: float) -> Iterator[np.ndarray]:
     while True:
         yield gen.normal(0.0, std, BLOCK)
 
 
-def _pairs(*blocks: Iterator[np.ndarray]) -> Iterator[Any]:
-    """One tuple per message from parallel blocks of draws (all drawn a block at a time, in the order
-    of ``blocks``)."""
-    return itertools.chain.from_iterable(map(_zipped, *blocks))
+def _flat(*blocks: Iterator[np.ndarray]) -> Iterator[float]:
+    """Per message one draw of each of ``blocks``, in their order, as a flat stream of floats; a block
+    of each is drawn at a time, in that order."""
+    return itertools.chain.from_iterable(map(_interleaved, *blocks))
 
 
-def _zipped(*block: np.ndarray) -> Iterator[tuple[float, ...]]:
-    """The blocks' values message by message, as ``tolist`` would give them, zipped lazily from arrays
-    of doubles: not a list of tuples, so that a link's pending draws take 8 bytes each and no
-    object per message stays alive (64 tuples and their floats per link and block did: the shared
-    medium's largest source of cache misses)."""
-    return zip(*map(_doubles, block))
-
-
-def _doubles(block: np.ndarray) -> array[float]:
-    return array("d", block.astype(np.float64, copy=False).tobytes())
+def _interleaved(*block: np.ndarray) -> array[float]:
+    """The blocks' values message by message, [a0, b0, a1, b1, …], as doubles: an ``array``, not a
+    list of floats or of tuples, so that a link's pending draws take 8 bytes each, are made into
+    floats one at a time, and give the cyclic GC nothing to scan (measured: a third of the
+    shared medium's cache misses were a tuple per message and the GC's passes over them)."""
+    return array("d", np.stack(block, axis=1).astype(np.float64, copy=False).tobytes())
 
 
 def propagation_s(distance_m: float) -> float:
