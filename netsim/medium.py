@@ -170,10 +170,10 @@ class RadioPath:
         self._plans: dict[Any, tuple[tuple[int, ...], list[Any]]] = {}  # src or (src, dst) → (targets, _plan)
         self._plain = not self._mac_stamps and not keep_parts  # the inlined loop of _end applies
         assert not (self._plain and self._jittered)  # app stamps: no jitter drawn
-        # src → its send-side draws (per frame the send part, then the transmit jitter if drawn)
-        self._tx: dict[int, Iterator[float]] = _PerNode(
-            lambda src: radio.tx_draws(rng.generator(seed, "radio_tx", src))
-        )
+        # src → its send-side draws (per frame the send part, then the transmit jitter if drawn), on the
+        # stream rng.generator(seed, "radio_tx", src) (a Family makes the same streams for less)
+        tx_family = rng.Family(seed, "radio_tx")
+        self._tx: dict[int, Iterator[float]] = _PerNode(lambda src: radio.tx_draws(tx_family.generator(src)))
         # src → dst → (receive-side draws: per frame reception, receive, jitter if drawn; asymmetry)
         self._rx: dict[int, dict[int, tuple[Iterator[float], float]]] = {}
         self._rx_family = rng.Family(seed, "radio_rx")
@@ -186,7 +186,8 @@ class RadioPath:
         csma = radio.csma
         self.csma = csma
         if csma is not None:
-            self._mac: dict[int, Backoffs] = _PerNode(lambda src: Backoffs(rng.generator(seed, "mac", src)))
+            mac_family = rng.Family(seed, "mac")  # the streams rng.generator(seed, "mac", src)
+            self._mac: dict[int, Backoffs] = _PerNode(lambda src: Backoffs(mac_family.generator(src)))
             self._busy: set[int] = set()
             self._queued: dict[int, deque[_Frame]] = {}
             self._air: list[_Frame] = []  # frames on the air, about to be, or recently ended
