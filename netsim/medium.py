@@ -473,9 +473,10 @@ class RadioPath:
         else:
             self._busy.discard(src)
 
-    def _overlapping(self, frame: _Frame, now: float) -> list[_Frame]:
+    def _overlapping(self, frame: _Frame) -> list[_Frame]:
         """The other frames on the air within ``_REACH_S`` of ``frame`` (ending now) that a receiver of
         it hears or that one of them sent; frames ended beyond an ended frame's reach are dropped."""
+        now = frame.t_end  # the frame's end event is now
         air = self._air
         cutoff = now - self._keep_s
         if air[0].t_end < cutoff:
@@ -494,9 +495,8 @@ class RadioPath:
     def _end(self, frame: _Frame) -> None:
         """The frame's last bit left: every receiver's verdict, its row and its delivery."""
         channel = self.channel
-        now, src, message = self._env._now, frame.src, frame.message
-        t_start, t_app = frame.t_start, frame.t_app
-        overlapping = self._overlapping(frame, now) if len(self._air) > 1 else _NO_FRAMES
+        src, message, t_start, t_app = frame.src, frame.message, frame.t_start, frame.t_app
+        overlapping = self._overlapping(frame) if len(self._air) > 1 else _NO_FRAMES
         targets = frame.targets
         sends = channel._sends
         rows = sends.rows
@@ -532,10 +532,11 @@ class RadioPath:
             entries = plan[1] if plan is not None and plan[0] is targets else self._plan(src, targets, key)
             env = self._env
             queue, eid, record = env._queue, env._eid, rows.append
+            push, draw, delivery_type = heappush, next, _Delivery  # locals: the loop's hottest names
             t_air = frame.t_end  # t_start + airtime
             budget = self._budget
             for dst, link, draws, asym, callbacks in entries:
-                if next(link) == -1.0:  # LOST: the loss model
+                if draw(link) == -1.0:  # LOST: the loss model
                     if overlapping:
                         record(LOST_AS[self._medium_verdict(frame, dst, overlapping, False) or "loss"])
                     else:
@@ -546,7 +547,7 @@ class RadioPath:
                     if medium:
                         record(LOST_AS[medium])
                         continue
-                reception, receive = next(draws), next(draws)  # and no jitter: app stamps
+                reception, receive = draw(draws), draw(draws)  # and no jitter: app stamps
                 t = t_air + asym + reception + receive
                 record(t - t_app)
                 if budget is not None:  # _land's parts (no positions: propagation 0; no faults: spike 0)
@@ -555,9 +556,9 @@ class RadioPath:
                     airtime = self._airtimes[message.kind]
                     jitter = 0.0 - frame.jitter_tx
                     budget.extend((send_s, access, airtime, 0.0, reception, receive, asym, 0.0, jitter))
-                delivery = _Delivery()
+                delivery = delivery_type()
                 delivery.callbacks, delivery._value = callbacks, message
-                heappush(queue, (t, NORMAL, next(eid), delivery))
+                push(queue, (t, NORMAL, draw(eid), delivery))
         if len(rows) >= sends.limit:
             sends.pack()
         self._next(src)
