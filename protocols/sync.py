@@ -23,7 +23,8 @@ sessions' offset noise over one period (≈ 1.6 ppm for faults-rwp's 5 µs jitte
 under the skew-compensated model a node's skew error δ moves its offset measurements by
 δ·τ (τ its clock's reading: 200 µs for 0.24 ppm at 880 s), so a pair that starts afresh
 (a new encounter, a detected step) can throw its two nodes out for a sample or two; faults-rwp
-waits for 3 sessions (issue 24: its 10 ms step's pairs back within 100 s 94.8 % → 96.6 %); and
+waits for 4 sessions (issue 24: its 10 ms step's pairs back within 100 s 94.8 % → 100 %, all
+within 30 s; 96.6 % with 3); and
 the skew-compensated offset is reported at ``offset_instant`` under ``offset_at`` (issue 24):
 ``tau_star`` (the default) mixes the window's centroid and its newest session by this pair's
 disagreement (issue 11: at the centroid, minutes old, it carried the estimates' skew error ×
