@@ -331,10 +331,6 @@ class Channel:
         spike_s = sum(w.extra_s for w in windows if w.kind == "delay_spike") if not cause else 0.0
         return cause, delay, spike_s
 
-    def is_down(self, node: int, t_send: float, t_arrive: float) -> bool:
-        """Whether ``node`` is down now or over [t_send, t_arrive]'s ends (``plan_down``)."""
-        return self._is_down(node, t_send, t_arrive)
-
     def set_radio(self, radio: Any) -> None:
         """Send through ``radio`` (a ``netsim.medium.RadioPath``): its ``send`` replaces this one's
         for this channel (the default path stays as it is, with no test per message)."""

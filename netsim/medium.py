@@ -19,7 +19,7 @@ channel's default path is not touched. Two MACs (``netsim.radio`` defines the pa
   t_send = the application's send and the delay to the application's delivery, so the
   ``messages`` table is no longer sorted by t_send (nothing reading it assumes so).
 
-Faults apply as on the channel's fault path (``Channel.link_verdict``, ``is_down``), judged
+Faults apply as on the channel's fault path (``Channel.link_verdict``, ``_is_down``), judged
 at the frame's start: down > blackout > burst > half_duplex > collision > loss; a delay spike
 delays the delivery to the application (not a ``mac`` stamp). A frame still queued or in
 backoff when its sender crashes is dropped without a row (a down node sends nothing). Every
@@ -210,7 +210,11 @@ class RadioPath:
             kept = np.frombuffer(self._budget, dtype=np.float64).reshape(-1, len(BUDGET_PARTS))
         elif self.parts is not None:
             kept = np.array(
-                [(*p[3:11], p.jitter_rx - p.jitter_tx) for p in self.parts], dtype=np.float64
+                [
+                    (*(getattr(p, f) for f in BUDGET_PARTS[:-1]), p.jitter_rx - p.jitter_tx)
+                    for p in self.parts
+                ],
+                dtype=np.float64,
             ).reshape(-1, len(BUDGET_PARTS))
         else:
             raise ConfigError("budget: build the RadioPath with budget=True (or keep_parts=True)")
